@@ -59,8 +59,9 @@ def test_evaluation_writes_table_markdown_and_plot(tmp_path):
     for planner in ("traversal", "hsrn_greedy", "hsrn_pomdp"):
         for kind in ("ST", "MT", "TC"):
             cell = none["table"][planner][kind]
-            assert 0 <= cell["AR_w"] <= cell["AR_f"] + 100
+            assert cell["AR_w"] == cell["AR_w_one_shot"]  # re-deciding on the truth changes nothing
             assert cell["valid_complete"] == 100.0
+    assert result["levels"]["moderate"]["protocol"] == "closed_loop"
     assert "| hsrn_pomdp |" in (tmp_path / "table2.md").read_text()
 
 
@@ -88,17 +89,20 @@ def test_command_parses_and_runs(tmp_path, capsys):
     assert "unknown noise level" in capsys.readouterr().err
 
 
-def test_moderate_and_heavy_noise_match_table_i_on_the_calibration_set():
-    from plugins.planners.noise import PAPER_TABLE_I, measured_metrics
+def test_moderate_and_heavy_noise_match_the_paper_on_the_calibration_set():
+    from plugins.planners.noise import PAPER_HSRN_TC_AR_W, PAPER_TABLE_I, greedy_tc_rationality, measured_metrics
 
     tolerance = 1.5  # points, the calibration criterion in noise.py
+    for name, row in (("moderate", "HSRN"), ("moderate_table1", "HSRN"), ("heavy", "VMRN")):
+        measured = {k: 100 * v for k, v in measured_metrics(NOISE_LEVELS[name], scenes=400, seed=123).items()}
+        for metric, paper in PAPER_TABLE_I[row].items():
+            assert abs(measured[metric] - paper) <= tolerance, (name, metric, measured[metric], paper)
+    # moderate also reproduces the paper's perception-only decision number (HSRN row, TC AR_w);
+    # the Table-I-only calibration does not come near it
+    assert abs(greedy_tc_rationality(NOISE_LEVELS["moderate"]) - PAPER_HSRN_TC_AR_W) <= tolerance
+    assert greedy_tc_rationality(NOISE_LEVELS["moderate_table1"], scenes=100) < PAPER_HSRN_TC_AR_W - 30
+    # the independent model is farther from the paper on every metric; light is better than the paper
     moderate = {k: 100 * v for k, v in measured_metrics(NOISE_LEVELS["moderate"], scenes=400, seed=123).items()}
-    for metric, paper in PAPER_TABLE_I["HSRN"].items():
-        assert abs(moderate[metric] - paper) <= tolerance, (metric, moderate[metric], paper)
-    heavy = {k: 100 * v for k, v in measured_metrics(NOISE_LEVELS["heavy"], scenes=400, seed=123).items()}
-    for metric, paper in PAPER_TABLE_I["VMRN"].items():
-        assert abs(heavy[metric] - paper) <= tolerance, (metric, heavy[metric], paper)
-    # the independent model it replaced is farther from the paper on every metric; light is better than the paper
     independent = {k: 100 * v for k, v in measured_metrics(NOISE_LEVELS["independent_moderate"], scenes=100, seed=123).items()}
     light = {k: 100 * v for k, v in measured_metrics(NOISE_LEVELS["light"], scenes=100, seed=123).items()}
     for metric, paper in PAPER_TABLE_I["HSRN"].items():
@@ -130,4 +134,4 @@ def test_independent_levels_reproduce_the_former_observations():
     a = observe(scene, former, np.random.default_rng(9))
     b = observe(scene, NOISE_LEVELS["independent_moderate"], np.random.default_rng(9))
     assert a.to_json() == b.to_json()
-    assert NOISE_LEVELS["independent_moderate"].stream == NOISE_LEVELS["moderate"].stream == 2
+    assert NOISE_LEVELS["independent_moderate"].stream == NOISE_LEVELS["moderate_table1"].stream == 2

@@ -24,7 +24,7 @@ in this order:
 Also printed: how confident the noise model is when its argmax is wrong (probability on the
 truth), OR / OP / IA of the observations as DESIGN.md 5.1 defines them (all unordered pairs,
 ``none`` included) and over related pairs only, and the closed-loop success (see
-:func:`closed_loop`).
+:func:`plugins.planners.rollout.closed_loop`).
 """
 
 from __future__ import annotations
@@ -41,11 +41,12 @@ from .hsrn_greedy import HsrnGreedyPlanner
 from .hsrn_pomdp import HsrnPomdpPlanner
 from .noise import NOISE_LEVELS, NONE, observe, true_pair_classes
 from .noise import perception_metrics as noise_metrics
-from .principle import StackingRelationTree, action_object_set, chain_aos, physical_carry, relevant_set
+from .principle import StackingRelationTree, action_object_set, chain_aos, relevant_set
+from .rollout import closed_loop
 from .scene_generator import generate_scenes
 from .traversal import TraversalPlanner
 
-__all__ = ["classify_misses", "perception_metrics", "closed_loop", "with_truth_on"]
+__all__ = ["classify_misses", "perception_metrics", "with_truth_on"]
 
 _SWAP_INDEX = np.array([1, 0, 3, 2, 4])
 
@@ -179,54 +180,6 @@ def confidence_when_wrong(pairs) -> dict:
             "share_below_0.1": float(np.mean(v < 0.1)), "share_below_0.2": float(np.mean(v < 0.2))}
 
 
-def closed_loop(planner, truth: SceneGraph, targets, level, rng: np.random.Generator, max_steps: int = 40) -> dict:
-    """Execute the first step of each plan on the true scene (the grasp succeeds; what physically
-    comes along comes along), observe the rest afresh, replan, until the planner reports done.
-
-    ``aos_ok``: the executed grasps' AOS equals the reference AOS of the initial true scene;
-    ``task_ok``: every grasp was executable (nothing uncarried above it), every target ended in the
-    target area and no non-target did.
-    """
-    srt = StackingRelationTree.from_scene(truth)
-    reference = action_object_set(srt, targets)
-    present = set(truth.ids)
-    executed: dict[int, str] = {}
-    delivered: dict[int, str] = {}
-    valid = True
-    for _ in range(max_steps):
-        rest = _restrict(truth, present)
-        observed = observe(rest, level, rng)
-        given = tuple(t for t in targets if t in present and t in set(observed.ids))
-        if not given:
-            if any(t in present for t in targets):
-                continue  # nothing of the task seen this time: look again
-            break
-        chain = planner.plan(observed, given).chain
-        if not chain:
-            break
-        step = chain[0]
-        if step.object not in present:
-            valid = False
-            break
-        comes = physical_carry(srt, step.object, present)
-        if (srt.descendants(step.object) & present) - comes:
-            valid = False
-        executed[step.object] = step.destination
-        for o in {step.object} | comes:
-            delivered[o] = step.destination
-        present -= {step.object} | comes
-    tset = set(targets)
-    task_ok = valid and all(delivered.get(t) == "target" for t in tset) and not any(
-        d == "target" and o not in tset for o, d in delivered.items())
-    return {"aos_ok": executed == reference, "task_ok": task_ok, "grasps": len(executed)}
-
-
-def _restrict(truth: SceneGraph, present: set[int]) -> SceneGraph:
-    objects = tuple(o for o in truth.objects if o.id in present)
-    relations = tuple(r for r in truth.relations if r.parent in present and r.child in present)
-    return SceneGraph(objects=objects, relations=relations, pair_probs=None)
-
-
 def classify_misses(scenes: int = 150, seed: int = 0, level: str = "moderate", planner_name: str = "hsrn_pomdp",
                     x: float = 0.1, closed: bool = False, samples: int = 100) -> dict:
     generated = generate_scenes(scenes, seed, 3, 12)
@@ -256,9 +209,10 @@ def classify_misses(scenes: int = 150, seed: int = 0, level: str = "moderate", p
             is_dev = chain_aos(true_plan) != reference and chain_aos(ideal.plan(truth, task.targets).chain) == reference
             totals[task.kind + "_dev"] += is_dev
             if closed:
-                res = closed_loop(planner, truth, task.targets, lvl, np.random.default_rng([seed, k, task_index, 3]))
-                closed_counts[task.kind + "_aos"] += res["aos_ok"]
-                closed_counts[task.kind + "_task"] += res["task_ok"]
+                res = closed_loop(planner, truth, task.targets, lvl, np.random.default_rng([seed, k, task_index, 3]),
+                                  first_observation=observed)
+                closed_counts[task.kind + "_aos"] += res.aos_ok
+                closed_counts[task.kind + "_task"] += res.task_ok
             if observed.pair_probs is not None and given and samples:
                 mass = sampled_aos(observed, given, samples)
                 totals[task.kind + "_oracle"] += mass.most_common(1)[0][0] == frozenset(reference.items())

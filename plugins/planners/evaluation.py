@@ -1,11 +1,18 @@
 """``executive eval planners``: the paper's Table II on generated dining-table scenes.
 
 Protocol (paper V-B): per scene 2 single-target (ST), 2 multi-target (MT: 2-4 targets) and 1
-table-clearing (TC: every object) task.  Each planner plans once from the observation; the
-planned AOS is compared with the reference AOS of the principle on the true scene:
+table-clearing (TC: every object) task.  As in the paper ("we update the scene and redecision
+after each action"), each planner plans from the observation, its first grasp is executed on the
+true scene (ideal robot; what rests on the grasped object alone by stable support comes along),
+the rest is observed afresh and the planner re-decides, until it reports done
+(:mod:`.rollout`).  Against the reference AOS of the principle on the initial true scene:
 
-- AR_w: the planned AOS (objects and destinations) equals the reference AOS;
-- AR_f: the first action is a reference-AOS member that is graspable in the true scene now.
+- AR_f: the first action is a reference-AOS member that is graspable in the true scene now;
+- AR_w: the executed grasps' AOS (objects and destinations) equals the reference AOS.
+
+Also reported: the one-shot AR_w (the AOS of the chain planned from the first observation
+alone, no re-observation), and whether the task itself succeeded (every grasp executable,
+targets and only targets in the target area).
 
 Observations come from the noise model (:mod:`.noise`, levels none to heavy) or, with
 ``--pairs``, from (true SceneGraph, observed SceneGraph) pairs, e.g. real HSRN/VMRN outputs on
@@ -46,6 +53,7 @@ from .principle import (
     first_action_rational,
     whole_chain_rational,
 )
+from .rollout import closed_loop
 from .scene_generator import generate_scenes
 from .traversal import TraversalPlanner
 
@@ -147,11 +155,9 @@ def evaluate(
     ideal = HsrnPomdpPlanner(ideal_robot=True)
     levels = {}
     for level, pairs in sources.items():
-        from .diagnostics import closed_loop
-
         noise_level = NOISE_LEVELS.get(level)
-        stats = {p: {k: {"first": 0, "whole": 0, "tasks": 0, "grasps": 0, "reference": 0, "valid": 0,
-                         "nondev_tasks": 0, "nondev_whole": 0, "closed_task": 0, "closed_aos": 0}
+        stats = {p: {k: {"first": 0, "whole": 0, "one_shot": 0, "tasks": 0, "grasps": 0, "reference": 0, "valid": 0, "success": 0,
+                         "nondev_tasks": 0, "nondev_whole": 0}
                      for k in TASK_KINDS} for p in planners}
         latency = {p: [] for p in planners}
         deviations, mismatches = [], []
@@ -177,23 +183,31 @@ def evaluate(
                         latency[name].append(time.perf_counter() - start)
                     else:
                         chain = ()
+                    one_shot = whole_chain_rational(srt, task.targets, chain)
+                    if noise_level is not None:
+                        # the paper's protocol: re-observe and re-decide after every grasp
+                        loop = closed_loop(planner, truth, task.targets, noise_level,
+                                           np.random.default_rng([seed, scene_index, task_index, 3]),
+                                           first_observation=observed)
+                        whole, executed = loop.aos_ok, loop.executed
+                        valid, success = loop.valid and loop.complete, loop.task_ok
+                    else:  # a fixed (true, observed) pair: one observation, the planned chain
+                        report = check_chain(srt, [s for s in chain if s.object in srt.ids], task.targets)
+                        whole, executed = one_shot, list(chain)
+                        valid = report.valid and report.complete
+                        success = valid and not report.misplaced
                     cell = stats[name][task.kind]
                     cell["tasks"] += 1
                     cell["first"] += first_action_rational(srt, task.targets, chain[0] if chain else None)
-                    whole = whole_chain_rational(srt, task.targets, chain)
                     cell["whole"] += whole
+                    cell["one_shot"] += one_shot
                     if not deviation:
                         cell["nondev_tasks"] += 1
                         cell["nondev_whole"] += whole
-                    if name == "hsrn_pomdp" and noise_level is not None:
-                        loop = closed_loop(planner, truth, task.targets, noise_level,
-                                           np.random.default_rng([seed, scene_index, task_index, 3]))
-                        cell["closed_task"] += loop["task_ok"]
-                        cell["closed_aos"] += loop["aos_ok"]
-                    cell["grasps"] += len(chain)
+                    cell["grasps"] += len(executed)
                     cell["reference"] += len(reference)
-                    report = check_chain(srt, [s for s in chain if s.object in srt.ids], task.targets)
-                    cell["valid"] += report.valid and report.complete
+                    cell["valid"] += valid
+                    cell["success"] += success
                     if name == "hsrn_pomdp" and observed is truth and not whole:
                         ideal_chain = ideal.plan(observed, given).chain
                         entry = {
@@ -201,7 +215,7 @@ def evaluate(
                             "task": task_index,
                             "kind": task.kind,
                             "targets": list(task.targets),
-                            "chain": _step_list(chain),
+                            "chain": _step_list(executed),
                             "reference": [{"object": o, "destination": d} for o, d in sorted(reference.items())],
                             "categories": {o.id: o.category for o in truth.objects},
                         }
@@ -220,14 +234,15 @@ def evaluate(
                     "AR_w": 100.0 * cell["whole"] / n,
                     "AR_w_excl_deviation_tasks": 100.0 * cell["nondev_whole"] / max(cell["nondev_tasks"], 1),
                     "deviation_tasks": cell["tasks"] - cell["nondev_tasks"],
-                    "closed_loop_task_success": 100.0 * cell["closed_task"] / n if name == "hsrn_pomdp" and noise_level else None,
-                    "closed_loop_aos": 100.0 * cell["closed_aos"] / n if name == "hsrn_pomdp" and noise_level else None,
+                    "AR_w_one_shot": 100.0 * cell["one_shot"] / n,
                     "mean_grasps": cell["grasps"] / n,
                     "mean_reference_aos": cell["reference"] / n,
                     "valid_complete": 100.0 * cell["valid"] / n,
+                    "task_success": 100.0 * cell["success"] / n,
                 }
         levels[level] = {
             "scenes": len(pairs),
+            "protocol": "closed_loop" if noise_level is not None else "one_shot",
             "table": table,
             "tasks_with_missed_targets": targets_missed,
             "latency_ms": {
@@ -266,28 +281,29 @@ def markdown_report(result: dict) -> str:
             cells = [f"{_fmt(row[k]['AR_f'])} | {_fmt(row[k]['AR_w'])}" for k in TASK_KINDS]
             lines.append(f"| {name} | " + " | ".join(cells) + " |")
         lines.append("")
-        lines.append("| Planner | ST grasps / ref | MT grasps / ref | TC grasps / ref | valid+complete ST/MT/TC (%) | p50 latency (ms) |")
-        lines.append("|---|---|---|---|---|---|")
+        lines.append("| Planner | ST grasps / ref | MT grasps / ref | TC grasps / ref | p50 latency (ms) |")
+        lines.append("|---|---|---|---|---|")
         for name, row in data["table"].items():
             grasps = [f"{row[k]['mean_grasps']:.2f} / {row[k]['mean_reference_aos']:.2f}" for k in TASK_KINDS]
-            valid = "/".join(f"{row[k]['valid_complete']:.1f}" for k in TASK_KINDS)
             lat = data["latency_ms"][name]
-            lines.append(f"| {name} | " + " | ".join(grasps) + f" | {valid} | {_fmt(lat['p50']) if lat else '-'} |")
+            lines.append(f"| {name} | " + " | ".join(grasps) + f" | {_fmt(lat['p50']) if lat else '-'} |")
         lines.append("")
-        lines.append("AR_w excluding deliberate deviation tasks (tasks where the POMDP on the true scene deviates "
-                     "from the principle and an ideal robot does not; same task subset for every planner), beside the raw "
-                     "AR_w above; closed loop (hsrn_pomdp: execute the first step on the true scene, observe afresh, "
-                     "replan): task success (every grasp executable, targets and only targets delivered) and executed "
-                     "AOS = reference AOS.")
+        protocol = data.get("protocol", "closed_loop")
+        lines.append("AR_w above: " + ("closed loop (paper V-B: the first grasp of each plan executed on the true scene, "
+                     "the rest observed afresh, re-decided until done)" if protocol == "closed_loop" else
+                     "one observation per task, the planned chain") + ". Below: AR_w excluding deliberate deviation "
+                     "tasks (the POMDP on the true scene deviates from the principle and an ideal robot does not; same "
+                     "task subset for every planner), the one-shot AR_w (chain planned from the first observation alone) "
+                     "and task success (every grasp executable, targets and only targets delivered).")
         lines.append("")
-        lines.append("| Planner | ST AR_w / excl. dev. | MT AR_w / excl. dev. | TC AR_w / excl. dev. | deviation tasks ST/MT/TC | closed-loop success ST/MT/TC | closed-loop AOS ST/MT/TC |")
+        lines.append("| Planner | ST AR_w / excl. dev. | MT AR_w / excl. dev. | TC AR_w / excl. dev. | deviation tasks ST/MT/TC | one-shot AR_w ST/MT/TC | task success ST/MT/TC |")
         lines.append("|---|---|---|---|---|---|---|")
         for name, row in data["table"].items():
             excl = [f"{_fmt(row[k]['AR_w'])} / {_fmt(row[k]['AR_w_excl_deviation_tasks'])}" for k in TASK_KINDS]
             devs = "/".join(str(row[k]["deviation_tasks"]) for k in TASK_KINDS)
-            cl = "/".join(_fmt(row[k]["closed_loop_task_success"]) for k in TASK_KINDS)
-            ca = "/".join(_fmt(row[k]["closed_loop_aos"]) for k in TASK_KINDS)
-            lines.append(f"| {name} | " + " | ".join(excl) + f" | {devs} | {cl} | {ca} |")
+            one = "/".join(_fmt(row[k]["AR_w_one_shot"]) for k in TASK_KINDS)
+            ok = "/".join(_fmt(row[k]["task_success"]) for k in TASK_KINDS)
+            lines.append(f"| {name} | " + " | ".join(excl) + f" | {devs} | {one} | {ok} |")
         lines.append("")
         if data["tasks_with_missed_targets"]:
             lines.append(f"Tasks with a target the detector missed: {data['tasks_with_missed_targets']}.")
@@ -361,7 +377,7 @@ class EvalPlannersCommand(Command):
         parser.add_argument("--out", required=True, help="directory for table2.json, table2.md and ar_w_vs_noise.svg")
         parser.add_argument("--seed", type=int, default=0, help="seed of scenes, tasks and noise (default 0)")
         parser.add_argument("--scenes", type=int, default=300, help="generated scenes per noise level (default 300)")
-        parser.add_argument("--noise", default="none,light,moderate,heavy",
+        parser.add_argument("--noise", default="none,light,moderate,moderate_table1,heavy",
                             help=f"comma-separated noise levels (of {', '.join(NOISE_LEVELS)})")
         parser.add_argument("--min-objects", type=int, default=3)
         parser.add_argument("--max-objects", type=int, default=12)
@@ -396,7 +412,7 @@ def run_evaluation(
     out: Path,
     seed: int = 0,
     scenes: int = 300,
-    noise: Iterable[str] = ("none", "light", "moderate", "heavy"),
+    noise: Iterable[str] = ("none", "light", "moderate", "moderate_table1", "heavy"),
     min_objects: int = 3,
     max_objects: int = 12,
     pairs: str | None = None,

@@ -39,37 +39,55 @@ Two models share that evidence/posterior step:
   sees how ambiguous its input is, so the probabilities stay calibrated (a wrong argmax leaves
   the truth the mass the evidence warrants).
 
-Calibration criterion (fixed from perception metrics alone, never from planner results):
-on the calibration set (:func:`measured_metrics`: 400 generated scenes of 8-12 objects, the
-paper's REGRAD-v2 range, seed 123) OR, OP and IA as DESIGN.md 5.1 defines them (every
-unordered detected pair one prediction, ``none`` included; detections matched by category and
-IoU > 0.5, which here fails only for mislocalised boxes) are each within 1.5 points of the
-paper's Table I row: ``moderate`` = HSRN (72.84 / 73.53 / 26.85), ``heavy`` = VMRN
-(66.78 / 65.82 / 21.40; our detections are the true objects minus missed or mislocalised ones,
-never extra ones, so OP >= OR here while VMRN's OP is 1 point below its OR).  ``light`` is
-clearly better than the paper.  The grid that set ``clean_images``, ``mislocalised`` and
-``missed_detection`` minimised the largest of the three deviations; ``missed_detection`` sets
-the OP - OR gap (missed objects drop predictions and ground-truth pairs alike only in OR).
-``python -m plugins.planners.noise`` prints (400 scenes, 8-12 objects, seed 123):
+Calibration (fixed from perception alone, never from hsrn_pomdp's results), on the calibration
+set (400 generated scenes of 8-12 objects, the paper's REGRAD-v2 range, seed 123):
 
-=====================  ======  ======  ======  =======  ======  ========  =======
-level                  OR      OP      IA      flipped  missed  reversed  phantom
-=====================  ======  ======  ======  =======  ======  ========  =======
-light                  94.38   94.83   51.75     5.0 %   2.7 %    0.6 %    0.4 %
-moderate               73.23   74.00   26.75     6.7 %   8.1 %    3.1 %    0.9 %
-heavy                  65.50   66.08   21.50     7.5 %  12.4 %    6.2 %    1.4 %
-independent_light      97.27   99.30   65.75     5.1 %   1.3 %    0.1 %    0.2 %
-independent_moderate   93.20   97.83   33.25    10.2 %   4.3 %    0.8 %    0.7 %
-independent_heavy      86.58   95.95   11.25    12.6 %   9.3 %    2.3 %    1.3 %
-paper HSRN             72.84   73.53   26.85
+- OR, OP and IA (:func:`measured_metrics`, as DESIGN.md 5.1 defines them: every unordered
+  detected pair one prediction, ``none`` included; detections matched by category and
+  IoU > 0.5, which here fails only for mislocalised boxes) each within 1.5 points of the paper's
+  Table I row;
+- for ``moderate`` also the one number of the paper's Table II that measures the same perception
+  and no planner of ours: the HSRN row on table clearing, AR_w 90.81 (:func:`greedy_tc_rationality`,
+  hsrn_greedy in the closed loop of :mod:`.rollout`).  With every object a target the greedy
+  rule *is* the principle on a certain SRT (100 % at ``none``), so that number is the share of
+  scenes whose support structure the paper's HSRN perceived well enough, every re-observation
+  included.  Table I alone cannot say which pairs are wrong: OR and IA count a mislocalised box
+  (IoU < 0.5) as wrong on every pair of that object, and spreading the same OR/IA loss over the
+  relations instead (``moderate_table1``, the earlier calibration: mislocalised objects get
+  noisy relations too) leaves hsrn_greedy at 41.5 % on table clearing, far from the paper's 90.81.
+  So in ``moderate`` most of the Table I loss is detection (mislocalised boxes, whose relations the
+  network still reads as on a clean box: ``mislocalised_scale`` 1) and the relation noise is what
+  the TC number allows.
+
+``moderate`` = HSRN (72.84 / 73.53 / 26.85, TC 90.81), ``heavy`` = VMRN on Table I only
+(66.78 / 65.82 / 21.40; the paper has no perception-only decision number for VMRN, so heavy keeps
+the relation-spread form of ``moderate_table1``; our detections are the true objects minus missed
+or mislocalised ones, never extra ones, so OP >= OR here while VMRN's OP is 1 point below its OR).
+``light`` is clearly better than the paper.  ``missed_detection`` sets the OP - OR gap (missed
+objects drop predictions and ground-truth pairs alike only in OR).  ``python -m
+plugins.planners.noise`` prints (400 scenes, 8-12 objects, seed 123; TC: hsrn_greedy AR_w on
+table clearing, closed loop):
+
+=====================  ======  ======  ======  ======  =======  ======  ========  =======
+level                  OR      OP      IA      TC      flipped  missed  reversed  phantom
+=====================  ======  ======  ======  ======  =======  ======  ========  =======
+light                  88.44   89.36   62.25   97.00     0.1 %   0.0 %    0.4 %    0.0 %
+moderate               72.56   73.32   27.75   91.50     0.4 %   0.3 %    0.8 %    0.0 %
+heavy                  65.50   66.08   21.50   38.50     7.5 %  12.4 %    6.2 %    1.4 %
+moderate_table1        73.23   74.00   26.75   41.50     6.7 %   8.1 %    3.1 %    0.9 %
+light_table1           94.38   94.83   51.75   66.50     5.0 %   2.7 %    0.6 %    0.4 %
+independent_moderate   93.20   97.83   33.25   50.00    10.2 %   4.3 %    0.8 %    0.7 %
+independent_light      97.27   99.30   65.75   74.00     5.1 %   1.3 %    0.1 %    0.2 %
+independent_heavy      86.58   95.95   11.25   32.75    12.6 %   9.3 %    2.3 %    1.3 %
+paper HSRN             72.84   73.53   26.85   90.81
 paper VMRN             66.78   65.82   21.40
-=====================  ======  ======  ======  =======  ======  ========  =======
+=====================  ======  ======  ======  ======  =======  ======  ========  =======
 
 (flipped / missed / reversed: argmax errors as a share of true relations; phantom: share of
-unrelated pairs, from :func:`corruption_rates`, seed 0; they ignore mislocalised boxes.)  On the
-evaluation's scenes (3-12 objects, seed 0, 150 scenes) the diagnostics measure moderate at OR 66.1,
-OP 66.7, IA 27.3: the calibration holds for the paper's 8-12-object range only.  ``none`` is the
-true scene, certain (``pair_probs`` null).
+unrelated pairs, from :func:`corruption_rates`, seed 0; they ignore mislocalised boxes.)  The
+calibration holds for the paper's 8-12-object range; on the evaluation's 3-12-object scenes the
+same levels give other values (``python -m plugins.planners.diagnostics`` prints them).  ``none``
+is the true scene, certain (``pair_probs`` null).
 """
 
 from __future__ import annotations
@@ -80,8 +98,8 @@ import numpy as np
 
 from executive.messages import PairProbs, Relation, SceneGraph, SceneObject
 
-__all__ = ["NoiseLevel", "NOISE_LEVELS", "PAPER_TABLE_I", "observe", "true_pair_classes", "corruption_rates",
-           "match_detections", "perception_metrics", "measured_metrics"]
+__all__ = ["NoiseLevel", "NOISE_LEVELS", "PAPER_TABLE_I", "PAPER_HSRN_TC_AR_W", "observe", "true_pair_classes",
+           "corruption_rates", "match_detections", "perception_metrics", "measured_metrics", "greedy_tc_rationality"]
 
 OP, OC, NP, NC, NONE = range(5)
 _FLIP = {OP: NP, NP: OP, OC: NC, NC: OC}
@@ -115,15 +133,24 @@ class NoiseLevel:
 
 NOISE_LEVELS: dict[str, NoiseLevel] = {
     "none": NoiseLevel("none", certain=True, score_mean=1.0, stream=0),
-    "light": NoiseLevel("light", model="hierarchical", sep_direction=7.0, sep_relation=3.6, sep_kind=3.6,
-                        missed_detection=0.002, clean_images=0.55, hard_scale=0.8, hard_spread=0.15,
-                        near_scale=0.85, mislocalised=0.06, mislocalised_scale=0.6, stream=1),
-    "moderate": NoiseLevel("moderate", model="hierarchical", sep_direction=7.0, sep_relation=3.6, sep_kind=3.6,
-                           missed_detection=0.005, clean_images=0.33, hard_scale=0.7, hard_spread=0.2,
-                           near_scale=0.85, mislocalised=0.23, mislocalised_scale=0.5, stream=2),
+    "light": NoiseLevel("light", model="hierarchical", sep_direction=7.0, sep_relation=9.0, sep_kind=9.0,
+                        missed_detection=0.005, clean_images=0.40, hard_scale=0.9, hard_spread=0.2,
+                        near_scale=0.85, mislocalised=0.10, mislocalised_scale=1.0, stream=6),
+    "moderate": NoiseLevel("moderate", model="hierarchical", sep_direction=7.0, sep_relation=8.0, sep_kind=8.0,
+                           missed_detection=0.005, clean_images=0.15, hard_scale=0.85, hard_spread=0.2,
+                           near_scale=0.85, mislocalised=0.175, mislocalised_scale=1.0, stream=5),
     "heavy": NoiseLevel("heavy", model="hierarchical", sep_direction=7.0, sep_relation=3.6, sep_kind=3.6,
                         missed_detection=0.004, clean_images=0.28, hard_scale=0.6, hard_spread=0.2,
                         near_scale=0.85, mislocalised=0.29, mislocalised_scale=0.45, score_mean=0.93, stream=3),
+    # The earlier calibration of moderate, on Table I only (relation noise spread over mislocalised
+    # objects' pairs); same parameters and random stream as before, so its numbers stay reproducible.
+    "moderate_table1": NoiseLevel("moderate_table1", model="hierarchical", sep_direction=7.0, sep_relation=3.6,
+                                  sep_kind=3.6, missed_detection=0.005, clean_images=0.33, hard_scale=0.7,
+                                  hard_spread=0.2, near_scale=0.85, mislocalised=0.23, mislocalised_scale=0.5,
+                                  stream=2),
+    "light_table1": NoiseLevel("light_table1", model="hierarchical", sep_direction=7.0, sep_relation=3.6, sep_kind=3.6,
+                               missed_detection=0.002, clean_images=0.55, hard_scale=0.8, hard_spread=0.15,
+                               near_scale=0.85, mislocalised=0.06, mislocalised_scale=0.6, stream=1),
     # The earlier model: independent errors per pair, every image alike (IA-calibrated only).
     "independent_moderate": NoiseLevel("independent_moderate", sep_direction=4.6, sep_relation=2.2, sep_kind=2.0,
                                        missed_detection=0.02, stream=2),
@@ -138,6 +165,9 @@ PAPER_TABLE_I = {
     "VMRN": {"OR": 66.78, "OP": 65.82, "IA": 21.40},
     "HSRN": {"OR": 72.84, "OP": 73.53, "IA": 26.85},
 }
+
+# Paper Table II, HSRN row, table clearing, AR_w (%): the perception-only decision number.
+PAPER_HSRN_TC_AR_W = 90.81
 
 # Class frequencies (op, oc, np, nc, none) of ordered pairs in generated scenes, measured on
 # 400 scenes: pairs whose boxes overlap, and pairs whose boxes do not (never related there;
@@ -312,6 +342,20 @@ def measured_metrics(level: NoiseLevel, scenes: int = 400, seed: int = 123) -> d
     return perception_metrics([(s, observe(s, level, np.random.default_rng([seed, k, 7]))) for k, s in enumerate(truth)])
 
 
+def greedy_tc_rationality(level: NoiseLevel, scenes: int = 400, seed: int = 123) -> float:
+    """AR_w (%) of hsrn_greedy on table clearing in the closed loop, on the calibration set; the
+    paper's HSRN row reports 90.81 for its perception."""
+    from .hsrn_greedy import HsrnGreedyPlanner
+    from .rollout import closed_loop
+    from .scene_generator import generate_scenes
+
+    planner = HsrnGreedyPlanner()
+    truth = generate_scenes(scenes, seed=seed, min_objects=8, max_objects=12)
+    ok = sum(closed_loop(planner, s, tuple(s.ids), level, np.random.default_rng([seed, k, 11])).aos_ok
+             for k, s in enumerate(truth))
+    return 100.0 * ok / max(len(truth), 1)
+
+
 def corruption_rates(scenes, level: NoiseLevel, seed: int = 0) -> dict:
     """Measured argmax error rates of ``level`` on ``scenes`` (what the docs promise)."""
     counts = {"related": 0, "flipped": 0, "missed": 0, "reversed": 0, "unrelated": 0, "phantom": 0,
@@ -351,13 +395,17 @@ def corruption_rates(scenes, level: NoiseLevel, seed: int = 0) -> dict:
     }
 
 
-if __name__ == "__main__":  # print the measured rates and Table I metrics of every level
+if __name__ == "__main__":  # print the measured rates, Table I metrics and the TC number of every level
     from .scene_generator import generate_scenes
 
     scenes = generate_scenes(400, seed=123, min_objects=8, max_objects=12)
-    print("Table I (paper): " + "; ".join(f"{k} OR {v['OR']:.2f} OP {v['OP']:.2f} IA {v['IA']:.2f}" for k, v in PAPER_TABLE_I.items()))
+    print("paper: " + "; ".join(f"{k} OR {v['OR']:.2f} OP {v['OP']:.2f} IA {v['IA']:.2f}" for k, v in PAPER_TABLE_I.items())
+          + f"; HSRN TC AR_w {PAPER_HSRN_TC_AR_W:.2f}")
     for name, lvl in NOISE_LEVELS.items():
+        if lvl.certain:
+            continue
         metrics = measured_metrics(lvl)
         rates = corruption_rates(scenes, lvl)
-        print(f"{name:21s} OR={100 * metrics['OR']:.2f}% OP={100 * metrics['OP']:.2f}% IA={100 * metrics['IA']:.2f}%  "
-              + "  ".join(f"{k}={100 * v:.1f}%" for k, v in rates.items()))
+        print(f"{name:21s} OR {100 * metrics['OR']:6.2f}  OP {100 * metrics['OP']:6.2f}  IA {100 * metrics['IA']:6.2f}  "
+              f"TC {greedy_tc_rationality(lvl):6.2f}  "
+              + "  ".join(f"{k} {100 * v:.1f}%" for k, v in rates.items()), flush=True)
