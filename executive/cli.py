@@ -50,14 +50,6 @@ def parse_option_values(pairs: Sequence[str] | None) -> dict[str, Any]:
     return options
 
 
-def parse_target_list(text: str) -> list[int | str]:
-    """``"1,2"`` -> ``[1, 2]``; category names stay strings: ``"bowl,3"`` -> ``["bowl", 3]``."""
-    items = [t.strip() for t in text.split(",") if t.strip()]
-    if not items:
-        raise UserError("no targets given")
-    return [int(t) if t.lstrip("-").isdigit() else t for t in items]
-
-
 # --------------------------------------------------------------------------- plan
 
 
@@ -69,10 +61,14 @@ def cmd_plan(args: argparse.Namespace) -> int:
         scene = SceneGraph.load(args.scene)
     except MessageError as exc:
         return _fail(f"scene {args.scene}: {exc}")
+    from .nodes.task_nodes import ALL_TARGETS, parse_target_spec
+
     try:
-        wanted = parse_target_list(args.targets)
-    except UserError as exc:
+        wanted = parse_target_spec(args.targets)
+    except ValueError as exc:
         return _fail(str(exc))
+    if wanted == ALL_TARGETS:
+        wanted = list(scene.ids)
     targets: list[int] = []
     for t in wanted:
         if isinstance(t, int):
@@ -184,7 +180,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("plan", help="print the Plan JSON v1 for a SceneGraph file")
     p.add_argument("--scene", required=True, help="SceneGraph JSON v1 file")
-    p.add_argument("--targets", required=True, help="object ids (or category names), comma-separated")
+    p.add_argument("--targets", required=True, help="object ids or category names, comma-separated, or 'all'")
     p.add_argument("--planner", default=DEFAULT_PLUGINS["planner"], help="planner plugin (default: hsrn_pomdp)")
     p.add_argument("--option", "-o", action="append", metavar="KEY=VALUE", help="planner option")
     p.add_argument("--pretty", action="store_true", help="indent the JSON")

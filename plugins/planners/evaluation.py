@@ -8,7 +8,8 @@ the rest is observed afresh and the planner re-decides, until it reports done
 (:mod:`.rollout`).  Against the reference AOS of the principle on the initial true scene:
 
 - AR_f: the first action is a reference-AOS member that is graspable in the true scene now;
-- AR_w: the executed grasps' AOS (objects and destinations) equals the reference AOS.
+- AR_w: the executed grasps' AOS (objects and destinations) equals the reference AOS, and every
+  grasp was executable (a grasp under an object it does not carry knocks that object over).
 
 Also reported: the one-shot AR_w (the AOS of the chain planned from the first observation
 alone, no re-observation), and whether the task itself succeeded (every grasp executable,
@@ -183,22 +184,23 @@ def evaluate(
                         latency[name].append(time.perf_counter() - start)
                     else:
                         chain = ()
-                    one_shot = whole_chain_rational(srt, task.targets, chain)
+                    report = check_chain(srt, [s for s in chain if s.object in srt.ids], task.targets)
+                    # a chain that grasps under an object it does not carry knocks it over: not rational
+                    one_shot = whole_chain_rational(srt, task.targets, chain) and report.valid
                     if noise_level is not None:
                         # the paper's protocol: re-observe and re-decide after every grasp
                         loop = closed_loop(planner, truth, task.targets, noise_level,
                                            np.random.default_rng([seed, scene_index, task_index, 3]),
                                            first_observation=observed)
-                        whole, executed = loop.aos_ok, loop.executed
+                        whole, executed, first = loop.aos_ok, loop.executed, loop.first
                         valid, success = loop.valid and loop.complete, loop.task_ok
                     else:  # a fixed (true, observed) pair: one observation, the planned chain
-                        report = check_chain(srt, [s for s in chain if s.object in srt.ids], task.targets)
-                        whole, executed = one_shot, list(chain)
+                        whole, executed, first = one_shot, list(chain), chain[0] if chain else None
                         valid = report.valid and report.complete
                         success = valid and not report.misplaced
                     cell = stats[name][task.kind]
                     cell["tasks"] += 1
-                    cell["first"] += first_action_rational(srt, task.targets, chain[0] if chain else None)
+                    cell["first"] += first_action_rational(srt, task.targets, first)
                     cell["whole"] += whole
                     cell["one_shot"] += one_shot
                     if not deviation:

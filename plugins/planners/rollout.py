@@ -34,8 +34,10 @@ Observer = Callable[[SceneGraph, np.random.Generator], SceneGraph]
 class Rollout:
     """What one closed-loop task did.
 
-    ``executed``: the grasps in order; ``aos_ok``: their AOS equals the reference AOS (the
-    paper's AR_w); ``valid``: every grasp was executable (nothing it did not carry above it);
+    ``executed``: the grasps in order; ``aos_ok``: their AOS equals the reference AOS and every
+    grasp was executable (the paper's AR_w; a grasp under an object it does not carry would
+    knock that object over, so a chain that does it is not rational even with the right AOS);
+    ``valid``: every grasp was executable (nothing it did not carry above it);
     ``complete``: every target ended in the target area; ``misplaced``: non-targets that ended
     there; ``task_ok``: valid, complete and nothing misplaced;
     ``looks``: observations made (the first one included); ``gave_up``: the step limit ended it.
@@ -120,7 +122,7 @@ def closed_loop(
     else:
         out.gave_up = True
     aos = {s.object: s.destination for s in out.executed}
-    out.aos_ok = aos == reference
+    out.aos_ok = aos == reference and out.valid
     tset = set(targets)
     out.complete = all(delivered.get(t) == "target" for t in tset)
     out.misplaced = {o for o, d in delivered.items() if d == "target" and o not in tset}
