@@ -9,6 +9,7 @@ from py_trees.behaviour import Behaviour
 
 from .base import NodeConfig
 from .blackboard import Blackboard
+from .conditions import install_conditions
 from .errors import TreeError, TreeValidationError
 from .library import TreeLibrary, TreeSource, load_library
 from .registry import NodeRegistry
@@ -104,7 +105,9 @@ class _Builder:
             attributes=dict(element.attrib),
         )
         try:
-            return manifest.create(resolved.name, config, children)  # type: ignore[arg-type]
+            node = manifest.create(resolved.name, config, children)  # type: ignore[arg-type]
+            install_conditions(node, resolved.conditions, scope)
+            return node
         except TreeValidationError as exc:
             self.errors.extend(exc.errors)
         except Exception as exc:  # a user node's constructor failed: report it like a tree error

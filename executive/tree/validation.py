@@ -18,6 +18,7 @@ from typing import Any, Iterable
 
 from .base import PortBinding
 from .blackboard import Blackboard
+from .conditions import CONDITION_ATTRIBUTES, PRE_CONDITIONS, ConditionScripts, parse_conditions
 from .errors import TreeError
 from .library import TreeLibrary, TreeSource, load_library
 from .ports import MISSING, PortDirection, PortSpec, parse_key_reference, type_name
@@ -25,9 +26,6 @@ from .registry import NodeManifest, NodeRegistry
 from .xml_parser import XmlElement
 
 EXPLICIT_TAGS = {"Action": "action", "Condition": "condition", "Control": "control", "Decorator": "decorator"}
-# BT.CPP v4 pre/post-condition attributes; accepted by the parser, not implemented at runtime yet.
-CONDITION_ATTRIBUTES = ("_skipIf", "_successIf", "_failureIf", "_while", "_onSuccess", "_onFailure",
-                        "_onHalted", "_post")
 IGNORED_ATTRIBUTES = ("_description", "_uid", "_fullpath")
 MAX_NODE_VISITS = 20000
 
@@ -45,6 +43,7 @@ class ResolvedNode:
     remapping: dict[str, str] = field(default_factory=dict)
     subtree_literals: dict[str, str] = field(default_factory=dict)
     autoremap: bool = False
+    conditions: ConditionScripts = field(default_factory=lambda: ConditionScripts({}))
 
 
 def _error(element: XmlElement, node: str | None, message: str, kind: str) -> TreeError:
@@ -95,13 +94,14 @@ def resolve_node(element: XmlElement, registry: NodeRegistry, errors: list[TreeE
         errors.append(_error(element, name, f"'{node_id}' is a {manifest.category} node, not <{tag}>", "unknown-node"))
     resolved = ResolvedNode(element, manifest, name, subtree_id=subtree_id)
 
+    conditions = {attr: attrs.pop(attr) for attr in list(attrs) if attr in CONDITION_ATTRIBUTES}
     for attr in list(attrs):
         if attr in IGNORED_ATTRIBUTES:
             del attrs[attr]
-        elif attr in CONDITION_ATTRIBUTES:
-            errors.append(_error(element, name, f"attribute {attr} (BT.CPP pre/post-condition) is not supported "
-                                                "yet; use ScriptCondition/Script nodes", "unsupported"))
-            del attrs[attr]
+    if conditions:
+        resolved.conditions, problems = parse_conditions(conditions)
+        for attr, problem in problems:
+            errors.append(_error(element, name, problem, "script" if problem.startswith("script error") else "unsupported"))
 
     if manifest.dynamic_ports:  # SubTree: attributes are remappings
         for attr, value in attrs.items():
@@ -254,6 +254,7 @@ class _Validator:
                                                              "anything writes it", "unset-key"))
             for key in writes:
                 self._mark(scope, key)
+            self._check_reads(element, name, scope, resolved.conditions, pre=True)
 
         if resolved.subtree_id is not None:
             self._walk_subtree(resolved, scope, stack, check)
@@ -263,6 +264,20 @@ class _Validator:
             for binding in resolved.bindings.values():
                 if binding.spec.is_output and binding.key:
                     self._mark(scope, binding.key)
+            self._check_reads(element, name, scope, resolved.conditions, pre=False)
+            for key in resolved.conditions.writes():
+                self._mark(scope, key)
+
+    def _check_reads(self, element: XmlElement, name: str, scope: Blackboard, conditions: ConditionScripts,
+                     pre: bool) -> None:
+        """Keys a pre-condition (before the node) or post-condition (after it) reads unwritten."""
+        for attr, script in conditions.scripts.items():
+            if (attr in PRE_CONDITIONS) != pre:
+                continue
+            for key in script.external_reads:
+                if not self._is_written(scope, key):
+                    self.errors.append(_error(element, name, f"{attr} reads blackboard key '{key}' before "
+                                                             "anything writes it", "unset-key"))
 
     def _walk_subtree(self, resolved: ResolvedNode, scope: Blackboard, stack: list[str], check: bool) -> None:
         subtree_id = resolved.subtree_id
