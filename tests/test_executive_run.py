@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import select
 import signal
 import subprocess
 import sys
@@ -222,3 +223,20 @@ def test_loop_ends_when_the_last_target_left_the_table(run_cli):
     assert result.returncode == 0, result.stderr
     summary = summary_of(result)
     assert summary["done"] is True and summary["grasps"] == 2  # the spoon (a non-target) first, then the bowl
+
+
+def test_an_embedded_run_never_reaches_plugins_of_another_setup_on_the_machine(run_cli):
+    # a robot served on the default rendezvous and namespace, with the same node name, failing
+    # every grasp: an embedded run must keep talking to its own plugins only
+    stranger = subprocess.Popen(
+        [sys.executable, "-u", "-m", "executive.cli", "serve", f"{DOUBLES}:TableRobot", "-o", "fail_grasps=1000"],
+        cwd=REPO, env=executive_env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        ready, _, _ = select.select([stranger.stdout], [], [], 60)
+        assert ready and "serving robot plugin" in stranger.stdout.readline()
+        result = run_cli("run", "trees/multiple_targets.xml", "--targets", "bowl", *DOUBLE_PLUGINS)
+        assert result.returncode == 0, result.stderr
+        assert summary_of(result)["grasps"] == 2 and "failed" not in result.stderr
+    finally:
+        stranger.terminate()
+        stranger.wait(timeout=10)
