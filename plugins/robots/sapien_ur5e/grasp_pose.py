@@ -64,6 +64,17 @@ PREGRASP_DISTANCE = 0.12
 LIFT_HEIGHT = 0.15
 RIM_INSET = 0.012
 RIM_OPENING = 0.06
+# a top-rim pinch (nothing to carry): fingertips this far under the measured top, less than the
+# 6 mm a nested plate sits above the one under it plus its rim, so only the top plate is held
+RIM_TOP_FINGERTIPS = 0.005
+MAX_OBJECT_HEIGHT = 0.25  # the tallest stack on a dining table; anything higher is the robot itself
+STACKED_FLOOR = 0.011  # a plate floor this high above the table lies on another plate
+RIM_TOP_LAYER = 0.004  # points this far under the top belong to the top plate's rim
+TOP_CAP = 0.008  # points this far under a fruit's top make its cap, straight above its middle
+FINGER_WIDTH = 0.024  # pad and finger, outward from the pad's gripping face
+FINGER_HALF_DEPTH = 0.015  # half the fingers' extent across the closing direction, plus room
+SURROUNDINGS_CLEARANCE = 0.004  # fingertips stay this far above what stands around the object
+SURROUNDINGS_MAX_FINGERTIPS = 0.02  # but no higher than this under the object's top
 CUTLERY = ("spoon", "fork", "knife")
 CUTLERY_LAYER = 0.02  # points this far below the top still belong to a lying utensil
 CUTLERY_FINGERTIP_DEPTH = 0.008  # fingertips this far below a utensil's top  # rim grasps: the pads straddle the rim this far in from the plate's edge
@@ -136,11 +147,13 @@ def _frame(approach: np.ndarray, closing: np.ndarray) -> np.ndarray:
 
 
 def backproject_box(depth_mm: np.ndarray, intrinsics: np.ndarray, camera_pose: np.ndarray,
-                    bbox: Sequence[float]) -> np.ndarray:
+                    bbox: Sequence[float], ellipse: bool = False) -> np.ndarray:
     """World points (n, 3) of the valid depth pixels inside ``bbox`` (x1 y1 x2 y2, pixels).
 
     Pixel (u, v) covers [u, u+1) x [v, v+1); its ray goes through its centre,
-    the convention of intrinsics whose principal point is (W/2, H/2).
+    the convention of intrinsics whose principal point is (W/2, H/2).  ``ellipse`` keeps only
+    the pixels inside the ellipse inscribed in the box: a round object fills it, and the box's
+    corners show what lies around or under it (the bowl an apple lies in).
     """
     h, w = depth_mm.shape
     x1, y1, x2, y2 = bbox
@@ -149,7 +162,12 @@ def backproject_box(depth_mm: np.ndarray, intrinsics: np.ndarray, camera_pose: n
     if u1 <= u0 or v1 <= v0:
         return np.zeros((0, 3))
     crop = depth_mm[v0:v1, u0:u1].astype(np.float64) / 1000.0
-    vs, us = np.nonzero(crop > 0)
+    valid = crop > 0
+    if ellipse:
+        yy, xx = np.mgrid[v0:v1, u0:u1]
+        ax, ay = max((x2 - x1) / 2, 1.0), max((y2 - y1) / 2, 1.0)
+        valid &= ((xx + 0.5 - (x1 + x2) / 2) / ax) ** 2 + ((yy + 0.5 - (y1 + y2) / 2) / ay) ** 2 <= 1.0
+    vs, us = np.nonzero(valid)
     z = crop[vs, us]
     fx, fy, cx, cy = intrinsics[0, 0], intrinsics[1, 1], intrinsics[0, 2], intrinsics[1, 2]
     x = (us + u0 + 0.5 - cx) / fx * z
@@ -159,8 +177,12 @@ def backproject_box(depth_mm: np.ndarray, intrinsics: np.ndarray, camera_pose: n
 
 
 def measure_object(points: np.ndarray, table_height: float = 0.0, table_margin: float = 0.004) -> ObjectMeasure:
-    """Drop table and background points; the object's footprint, top and principal axis."""
-    pts = points[points[:, 2] > table_height + table_margin]
+    """Drop table and background points; the object's footprint, top and principal axis.
+
+    Points higher than ``MAX_OBJECT_HEIGHT`` are no tableware: at the bottom of the wrist
+    camera's image the robot sees its own gripper, and a box reaching there holds its points.
+    """
+    pts = points[(points[:, 2] > table_height + table_margin) & (points[:, 2] < table_height + MAX_OBJECT_HEIGHT)]
     if len(pts) < 10:
         raise GraspPoseError(f"only {len(pts)} depth points above the table inside the box")
     # background and neighbours: keep the points near the dominant cluster in the table plane
@@ -197,15 +219,22 @@ def grasp_from_observation(observation, bbox: Sequence[float], category: str, **
 
 def grasp_from_depth(depth_mm: np.ndarray, intrinsics: np.ndarray, camera_pose: np.ndarray, bbox: Sequence[float],
                      category: str, *, table_height: float = 0.0, robot_base_xy: Sequence[float] = (-0.62, 0.0),
-                     max_opening: float = MAX_OPENING) -> GraspPose:
+                     max_opening: float = MAX_OPENING, carry_stack: bool = True) -> GraspPose:
     """The grasp for the object in ``bbox`` of a depth image (uint16 millimetres, 0 = no reading).
 
     ``robot_base_xy`` says where the robot stands: side grasps come from its
-    direction and rim grasps take the rim point nearest to it.
+    direction and rim grasps take the rim point nearest to it.  ``carry_stack`` (rim grasps):
+    the fingertips go to the bottom rim of a stack, as when the action carries the plates on
+    this one; False, with the plate's floor higher than a lone plate's (it lies on another
+    plate), pinches only the top plate's rim: the action carries nothing, and a pinch of both
+    rims lifts the plate under it too.
     """
     if category not in APPROACH_BY_CATEGORY:
         raise GraspPoseError(f"no grasp strategy for category {category!r}")
-    points = backproject_box(np.asarray(depth_mm), np.asarray(intrinsics, dtype=np.float64), camera_pose, bbox)
+    # fruit and bread fill the middle of their box; cutlery runs corner to corner
+    round_object = APPROACH_BY_CATEGORY[category] == "top_down" and category not in CUTLERY
+    points = backproject_box(np.asarray(depth_mm), np.asarray(intrinsics, dtype=np.float64), camera_pose, bbox,
+                             ellipse=round_object)
     measure = measure_object(points, table_height)
     approach = APPROACH_BY_CATEGORY[category]
     base = np.asarray(robot_base_xy, dtype=np.float64)
@@ -219,10 +248,22 @@ def grasp_from_depth(depth_mm: np.ndarray, intrinsics: np.ndarray, camera_pose: 
         radius = max(measure.length, measure.width) / 2
         to_robot = -radial
         point = measure.centre[:2] + to_robot * max(radius - RIM_INSET, 0.0)
-        # The fingertips go to the bottom plate's rim: when the planner grasps a stack's lowest
-        # plate it means to carry the stack (GraspAction.carries); taking only the top plate's
-        # rim made those grasps close on nothing.
-        position = np.array([point[0], point[1], low_tcp])
+        # the top plate of a stack: its floor lies well above a lone plate's (a plate's floor is 6 mm)
+        central = measure.points[np.linalg.norm(measure.points[:, :2] - measure.centre[:2], axis=1) < 0.35 * radius]
+        on_plate = len(central) >= 10 and float(np.percentile(central[:, 2], 30)) > table_height + STACKED_FLOOR
+        top_only = on_plate and not carry_stack
+        if top_only:
+            # the top plate of a stack can be smaller than the one under it: its own rim is the
+            # ring of points just under the top, and the pinch goes in from that ring's near edge
+            layer = measure.points[measure.points[:, 2] > measure.top - RIM_TOP_LAYER]
+            if len(layer) >= 10:
+                edge = float(np.percentile((layer[:, :2] - measure.centre[:2]) @ to_robot, 99))
+                point = measure.centre[:2] + to_robot * max(edge - RIM_INSET, 0.0)
+        # Otherwise the fingertips go to the bottom plate's rim: a lone plate's rim is held best
+        # low, and when the planner grasps a stack's lowest plate it means to carry the stack
+        # (GraspAction.carries); taking only the top plate's rim made those grasps close on nothing.
+        z = max(low_tcp, measure.top - RIM_TOP_FINGERTIPS + FINGERTIP_BELOW_TCP) if top_only else low_tcp
+        position = np.array([point[0], point[1], z])
         rotation = _frame(np.array([0.0, 0.0, -1.0]), np.array([radial[0], radial[1], 0.0]))
         opening = min(max_opening, RIM_OPENING)
         return _finish(position, rotation, opening, approach, object_width=0.02, fits=True, measure=measure)
@@ -238,6 +279,14 @@ def grasp_from_depth(depth_mm: np.ndarray, intrinsics: np.ndarray, camera_pose: 
         z = max(low_tcp, measure.top - CUTLERY_FINGERTIP_DEPTH + FINGERTIP_BELOW_TCP)
     else:
         z = max(low_tcp, measure.top - min(height / 2, FINGERTIP_BELOW_TCP))
+        # the camera sees a fruit's near side only, so the visible points' extents lie towards the
+        # camera; the top of a round object is straight above its middle
+        cap = measure.points[measure.points[:, 2] > measure.top - TOP_CAP]
+        if len(cap) >= 10:
+            centre_xy = np.median(cap[:, :2], axis=0)
+            measure = ObjectMeasure(points=measure.points, centre=np.array([centre_xy[0], centre_xy[1], measure.centre[2]]),
+                                    top=measure.top, major_axis=measure.major_axis, length=measure.length,
+                                    width=measure.width)
     # top-down: close across the principal axis; for round fruit that is the narrower way
     minor = np.array([-measure.major_axis[1], measure.major_axis[0]])
     width = measure.width
@@ -247,7 +296,42 @@ def grasp_from_depth(depth_mm: np.ndarray, intrinsics: np.ndarray, camera_pose: 
     if float(np.dot(rotation[:2, 0], radial)) < 0:  # same grasp turned 180 deg: keeps the wrist near its rest turn
         rotation = _frame(np.array([0.0, 0.0, -1.0]), -closing)
     opening = min(max_opening, width + 2 * JAW_MARGIN)
+    if round_object:
+        position[2] = _above_surroundings(depth_mm, intrinsics, camera_pose, bbox, measure, position, closing, opening)
     return _finish(position, rotation, opening, approach, width, width + 0.01 <= max_opening, measure)
+
+
+def _above_surroundings(depth_mm, intrinsics, camera_pose, bbox, measure: ObjectMeasure, position, closing,
+                        opening: float) -> float:
+    """The TCP height for a top-down grasp whose fingers clear what lies around the object.
+
+    The fingers come down outside the object, on both sides along the closing direction.  Where
+    the object lies in something (an apple in a bowl), the container's wall stands there: pads
+    that go down past it pinch the wall too and carry the container off.  Then the fingertips
+    stop just above the highest surface in the fingers' path and the pads hold the object above
+    its widest part (rubber holds a fruit up to well above its equator), never higher than
+    ``SURROUNDINGS_MAX_FINGERTIPS`` under its top.
+    """
+    x1, y1, x2, y2 = (float(v) for v in bbox)
+    grow = 0.6 * max(x2 - x1, y2 - y1)
+    around = backproject_box(np.asarray(depth_mm), np.asarray(intrinsics, dtype=np.float64), camera_pose,
+                             (x1 - grow, y1 - grow, x2 + grow, y2 + grow))
+    around = around[around[:, 2] < measure.centre[2] + MAX_OBJECT_HEIGHT]
+    rel = around[:, :2] - position[:2]
+    jaw = np.asarray(closing[:2], dtype=float)
+    jaw = jaw / max(np.linalg.norm(jaw), 1e-9)
+    across = np.abs(rel @ jaw)
+    along = np.abs(rel @ np.array([-jaw[1], jaw[0]]))
+    zone = (across > measure.width / 2 + 0.004) & (across < opening / 2 + FINGER_WIDTH) & (along < FINGER_HALF_DEPTH)
+    z = float(position[2])
+    if zone.sum() < 5:
+        return z
+    obstacle = float(np.percentile(around[zone, 2], 95))
+    fingertips = z - FINGERTIP_BELOW_TCP
+    if obstacle + SURROUNDINGS_CLEARANCE <= fingertips:
+        return z
+    fingertips = min(obstacle + SURROUNDINGS_CLEARANCE, measure.top - SURROUNDINGS_MAX_FINGERTIPS)
+    return max(z, fingertips + FINGERTIP_BELOW_TCP)
 
 
 def _side_grasp(measure: ObjectMeasure, radial: np.ndarray, table_height: float, max_opening: float) -> GraspPose:

@@ -32,6 +32,7 @@ RIM_GRASP = ("bowl", "plate", "saucer")
 PAD_HALF_LENGTH = 0.025  # the pads reach this far past the TCP along the approach axis
 MAX_STROKE = 0.140
 MIN_POINTS = 20
+MAX_OBJECT_HEIGHT = 0.25  # the tallest stack on a dining table; anything higher is the robot itself
 # fingertips half a millimetre into the support under a utensil: pads that stop above the table
 # ride up over a 4 mm handle's edge and close on nothing (calibration: 0/20 at +6 mm, ~9/10 here)
 CUTLERY_FINGERTIP_CLEARANCE = -0.0005
@@ -119,6 +120,8 @@ def grasp_candidates(category: str, bbox, depth_mm: np.ndarray, intrinsics: np.n
     if category not in CATEGORIES:
         raise GraspError(f"unknown category {category!r}: no grasp strategy (known: {', '.join(CATEGORIES)})")
     points = object_points(bbox, depth_mm, intrinsics, camera_pose)
+    # the robot's own gripper shows at the bottom of the wrist camera's image: no tableware is that high
+    points = points[points[:, 2] < table_z + MAX_OBJECT_HEIGHT]
     if len(points) < MIN_POINTS:
         raise GraspError(f"only {len(points)} depth points inside the box {list(map(round, bbox))}")
     heights = points[:, 2]
@@ -182,6 +185,15 @@ def grasp_candidates(category: str, bbox, depth_mm: np.ndarray, intrinsics: np.n
     side = np.array([np.percentile(centred @ short[:2], q) for q in (2, 98)])
     centre_xy = centre_xy + long_axis[:2] * extent.mean() + short[:2] * side.mean()
     if category in CUTLERY:
+        utensil = _utensil_grip(bbox, depth_mm, intrinsics, camera_pose, support_z)
+        if utensil is not None:
+            grip_xy, long_axis, fingertip_z = utensil
+            short = np.array([-long_axis[1], long_axis[0], 0.0])
+            position = np.array([grip_xy[0], grip_xy[1], fingertip_z + PAD_HALF_LENGTH])
+            for sign in (1.0, -1.0):
+                candidates.append(GraspCandidate(position, _frame(down, sign * short), down, 0.06, "top_down",
+                                                 support_z, top_z))
+            return candidates
         # a utensil pivots out of a grip far from its centre of mass: take it at the visible
         # volume's centroid along the long axis (each point weighted by its height above the
         # support), which lies towards the heavier handle of a knife or the bowl of a spoon
@@ -199,6 +211,123 @@ def grasp_candidates(category: str, bbox, depth_mm: np.ndarray, intrinsics: np.n
     for sign in (1.0, -1.0):
         candidates.append(GraspCandidate(position, _frame(down, sign * short), down, opening, "top_down", support_z, top_z))
     return candidates
+
+
+
+# cutlery: the pads come down beside the utensil; the pads' own width along it, the fingers' width
+# outside the pad faces, and the half opening of a cutlery grasp
+PAD_HALF_WIDTH = 0.011
+FINGER_THICKNESS = 0.022
+CUTLERY_HALF_OPENING = 0.03
+# a utensil higher than this above the surface the pads would land on is gripped in the air
+# (a knife standing in a mug, a spoon across a bowl) with the fingertips this far under its top
+CUTLERY_AIR_GAP = 0.035
+CUTLERY_AIR_FINGERTIPS = 0.012
+
+
+def _pixels_and_points(bbox, depth_mm, intrinsics, camera_pose, grow: float = 0.0):
+    """(u, v, world points) of the valid, median-smoothed depth pixels of ``bbox`` grown by ``grow`` px."""
+    import cv2
+
+    h, w = depth_mm.shape
+    x1, y1, x2, y2 = (float(v) for v in bbox)
+    u0, u1 = int(max(0, math.floor(x1 - grow))), int(min(w, math.ceil(x2 + grow)))
+    v0, v1 = int(max(0, math.floor(y1 - grow))), int(min(h, math.ceil(y2 + grow)))
+    if u1 <= u0 or v1 <= v0:
+        return np.zeros(0), np.zeros(0), np.zeros((0, 3))
+    pad = 3
+    a0, a1, b0, b1 = max(0, v0 - pad), min(h, v1 + pad), max(0, u0 - pad), min(w, u1 + pad)
+    smooth = cv2.medianBlur(np.ascontiguousarray(depth_mm[a0:a1, b0:b1]), 5)
+    patch = smooth[v0 - a0:v1 - a0, u0 - b0:u1 - b0].astype(np.float64) / 1000.0
+    vs, us = np.nonzero(patch > 0)
+    z = patch[vs, us]
+    u = us + u0 + 0.5
+    v = vs + v0 + 0.5
+    fx, fy, cx, cy = intrinsics[0, 0], intrinsics[1, 1], intrinsics[0, 2], intrinsics[1, 2]
+    cam = np.stack([(u - cx) / fx * z, (v - cy) / fy * z, z], axis=1)
+    return u, v, cam @ camera_pose[:3, :3].T + camera_pose[:3, 3]
+
+
+def _utensil_grip(bbox, depth_mm, intrinsics, camera_pose, support_z: float):
+    """Where and how low to grip a utensil: (grip xy, long axis (3,), fingertip height), or None.
+
+    A utensil runs from corner to corner of its box; the box also holds whatever it lies on or
+    leans into (a bowl's rim, a mug).  The utensil's own pixels are those above the support near
+    the box diagonal with the most of them.  Along the utensil, each grip point is judged by what
+    the pads would come down on beside it: where the utensil lies on a surface the fingertips go
+    to that surface (half a millimetre into it), where it rises well above it they stay just under
+    the utensil.  Grip points whose pads would land on something higher than the table (a rim the
+    utensil leans on, the wall of the mug it stands in) cost more: closing there pinches that
+    object too and carries it off.  The cheapest point near the utensil's centre of mass wins.
+    """
+    u, v, pts = _pixels_and_points(bbox, depth_mm, intrinsics, camera_pose)
+    raised = (pts[:, 2] > support_z + 0.0015) & (pts[:, 2] < support_z + MAX_OBJECT_HEIGHT)
+    if raised.sum() < MIN_POINTS:
+        return None
+    x1, y1, x2, y2 = (float(c) for c in bbox)
+    band_px = max(3.0, 0.12 * min(x2 - x1, y2 - y1))
+    best = None
+    for (a, b) in (((x1, y1), (x2, y2)), ((x1, y2), (x2, y1))):
+        d = np.array(b) - np.array(a)
+        n = np.array([-d[1], d[0]]) / max(np.linalg.norm(d), 1e-9)
+        dist = np.abs((u - a[0]) * n[0] + (v - a[1]) * n[1])
+        on_line = raised & (dist <= band_px)
+        if best is None or on_line.sum() > best.sum():
+            best = on_line
+    band = pts[best]
+    if len(band) < MIN_POINTS:
+        return None
+    centre = np.median(band[:, :2], axis=0)
+    eigvals, eigvecs = np.linalg.eigh(np.cov((band[:, :2] - centre).T))
+    axis = eigvecs[:, 1]
+    normal = np.array([-axis[1], axis[0]])
+    along = (band[:, :2] - centre) @ axis
+    across = (band[:, :2] - centre) @ normal
+    centre = centre + normal * float(np.median(across))
+    across = (band[:, :2] - centre) @ normal
+    half_width = float(min(np.percentile(np.abs(across), 95), 0.015))
+    lo, hi = np.percentile(along, [3, 97])
+    if hi - lo < 0.03:
+        return None
+    # centre of mass: the utensil's volume above whatever is under it, along the axis
+    _, _, around_pts = _pixels_and_points(bbox, depth_mm, intrinsics, camera_pose, grow=40.0)
+    around_pts = around_pts[around_pts[:, 2] < support_z + MAX_OBJECT_HEIGHT]
+    ar_along = (around_pts[:, :2] - centre) @ axis
+    ar_across = (around_pts[:, :2] - centre) @ normal
+    pad_zone = (np.abs(ar_across) > half_width + 0.003) & (np.abs(ar_across) < CUTLERY_HALF_OPENING + FINGER_THICKNESS)
+    options = []
+    for t in np.linspace(lo + 0.15 * (hi - lo), hi - 0.15 * (hi - lo), 11):
+        near = np.abs(along - t) < 0.01
+        if near.sum() < 3:
+            continue
+        top = float(np.percentile(band[near, 2], 90))
+        under_pads = pad_zone & (np.abs(ar_along - t) < PAD_HALF_WIDTH + 0.004)
+        floor = float(np.percentile(around_pts[under_pads, 2], 95)) if under_pads.sum() >= 3 else support_z
+        floor = max(floor, support_z)
+        if top - floor > CUTLERY_AIR_GAP:
+            fingertips, landing = top - CUTLERY_AIR_FINGERTIPS, support_z
+        else:
+            fingertips, landing = floor + CUTLERY_FINGERTIP_CLEARANCE, floor
+            if top - fingertips < 0.002:
+                continue  # the pads would stop on something as high as the utensil itself
+        options.append((t, fingertips, landing, top))
+    if not options:
+        return None
+    # (in the air only a typical thickness counts: its height is not its mass)
+    weights = np.array([min(max(o[3] - o[2], 0.0), CUTLERY_AIR_FINGERTIPS) for o in options])
+    ts = np.array([o[0] for o in options])
+    t_mass = float(np.sum(weights * ts) / weights.sum()) if weights.sum() > 0 else float(np.mean(ts))
+    # first choice: the pads come down on the table (or whatever the box's lowest support is)
+    # right beside the utensil; then pads on a raised surface; a grip in the air last
+    def rank(option):
+        t, fingertips, landing, top = option
+        on_support = landing - support_z < 0.005 and fingertips < top - 0.002 and top - landing <= CUTLERY_AIR_GAP
+        in_air = landing == support_z and top - landing > CUTLERY_AIR_GAP
+        return (0 if on_support else 2 if in_air else 1, abs(t - t_mass))
+
+    t, fingertips, _, _ = min(options, key=rank)
+    grip = centre + axis * t
+    return grip, np.array([axis[0], axis[1], 0.0]), fingertips
 
 
 def refine_box(bbox, depth_mm: np.ndarray, intrinsics: np.ndarray, camera_pose: np.ndarray, table_z: float = 0.0,
@@ -224,7 +353,7 @@ def refine_box(bbox, depth_mm: np.ndarray, intrinsics: np.ndarray, camera_pose: 
     fx, fy, cx, cy = intrinsics[0, 0], intrinsics[1, 1], intrinsics[0, 2], intrinsics[1, 2]
     cam = np.stack([(us + 0.5 - cx) / fx * patch, (vs + 0.5 - cy) / fy * patch, patch], axis=-1)
     height = cam @ camera_pose[2, :3] + camera_pose[2, 3]
-    mask = ((patch > 0) & (height > table_z + min_height)).astype(np.uint8)
+    mask = ((patch > 0) & (height > table_z + min_height) & (height < table_z + MAX_OBJECT_HEIGHT)).astype(np.uint8)
     count, labels, stats, centroids = cv2.connectedComponentsWithStats(mask, connectivity=8)
     if count <= 1:
         return tuple(bbox)

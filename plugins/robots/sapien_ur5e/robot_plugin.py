@@ -44,6 +44,19 @@ CARRY_HEIGHT = 0.22
 CARRY_SPEED_SCALE = 0.5
 HOLD_MIN_OPENING = 0.002  # m: jaws closed further than this hold nothing
 JAW_CLOSE_TARGET = -0.01  # per side; past closed keeps squeezing with the force limit
+# a retry of the same object does not repeat the pose that failed: per failed attempt the next
+# variation of the grasp, cycling (cutlery: along the utensil; other top-down grasps: the jaws
+# turned about the vertical and lower; rim and side grasps: other heights on the wall)
+RETRY_VARIATIONS = {
+    "cutlery": [(0.0, 0.0, 0.0), (0.0, 0.0, 0.02), (0.0, 0.0, -0.02), (0.0, 0.0, 0.035), (0.0, 0.0, -0.035)],
+    "top_down": [(0.0, 0.0, 0.0), (90.0, 0.0, 0.0), (0.0, -0.008, 0.0), (90.0, -0.008, 0.0), (45.0, 0.005, 0.0)],
+    "rim": [(0.0, 0.0, 0.0), (0.0, -0.004, 0.0), (0.0, 0.004, 0.0), (0.0, -0.008, 0.0), (0.0, 0.008, 0.0)],
+    "side": [(0.0, 0.0, 0.0), (0.0, -0.01, 0.0), (0.0, 0.01, 0.0), (0.0, -0.02, 0.0), (0.0, 0.02, 0.0)],
+}  # (yaw about the vertical in degrees, height change m, shift along the jaws' x axis m)
+# objects far from the base are out of reach straight down: the approach leans away from the
+# robot by these angles (degrees) until the arm reaches
+APPROACH_TILTS = (0.0, 15.0, 30.0, 45.0)
+SAME_OBJECT_SHIFT = 0.5  # a box whose centre moved less than this share of its diagonal is the same object
 # where grasp poses come from, both from the box and the depth image only: the world's
 # grasp_pose module (side grasps low on bowls) or this plugin's perception_grasp (bowls by the rim)
 GRASP_PLANNERS = ("grasp_pose", "perception_grasp")
@@ -82,6 +95,58 @@ def _category_list(value: Any) -> list[str]:
 
 def _numpy(x) -> np.ndarray:
     return x.cpu().numpy() if hasattr(x, "cpu") else np.asarray(x)
+
+
+def _varied(candidate, category: str, attempt: int):
+    """``candidate`` with the ``attempt``-th retry variation (:data:`RETRY_VARIATIONS`)."""
+    import dataclasses
+
+    from .perception_grasp import PAD_HALF_LENGTH
+    from .tableware import CUTLERY
+
+    key = "cutlery" if category in CUTLERY and candidate.kind == "top_down" else candidate.kind
+    variations = RETRY_VARIATIONS.get(key)
+    if not variations or attempt <= 0:
+        return candidate
+    yaw_deg, dz, shift = variations[attempt % len(variations)]
+    yaw = math.radians(yaw_deg)
+    turn = np.array([[math.cos(yaw), -math.sin(yaw), 0.0], [math.sin(yaw), math.cos(yaw), 0.0], [0.0, 0.0, 1.0]])
+    rotation = turn @ candidate.rotation
+    position = candidate.position + shift * rotation[:, 0] + np.array([0.0, 0.0, dz])
+    if candidate.kind in ("top_down", "rim"):
+        # never lower than the table allows: the fingertips stay at most a millimetre into it
+        position[2] = max(position[2], candidate.support_z + PAD_HALF_LENGTH - 0.001)
+    elif candidate.kind == "side":
+        position[2] = float(np.clip(position[2], candidate.support_z + 0.045, max(candidate.top_z - 0.01,
+                                                                                   candidate.support_z + 0.045)))
+    return dataclasses.replace(candidate, position=position, rotation=rotation, approach=rotation[:, 2])
+
+
+def _tilted(candidate, degrees: float, base_xy):
+    """``candidate`` with its approach leaned ``degrees`` away from the robot about the grasp point.
+
+    The TCP stays where it was; when the lean brings a fingertip lower than before, the grasp
+    rises by that much, so no pad goes deeper into the table than the upright grasp did.
+    """
+    import dataclasses
+
+    from scipy.spatial.transform import Rotation
+
+    from .perception_grasp import PAD_HALF_LENGTH
+
+    radial = np.array([candidate.position[0] - base_xy[0], candidate.position[1] - base_xy[1], 0.0])
+    radial /= max(np.linalg.norm(radial), 1e-9)
+    axis = np.cross(radial, [0.0, 0.0, 1.0])  # rotating (0, 0, -1) about it tips the approach towards +radial
+    rotation = Rotation.from_rotvec(math.radians(degrees) * axis).as_matrix() @ candidate.rotation
+
+    def lowest(r):
+        half_open = candidate.opening / 2
+        corners = [r @ np.array([x, y, PAD_HALF_LENGTH]) for x in (-0.011, 0.011) for y in (-half_open, half_open)]
+        return min(c[2] for c in corners)
+
+    position = candidate.position.copy()
+    position[2] += max(0.0, lowest(candidate.rotation) - lowest(rotation))
+    return dataclasses.replace(candidate, position=position, rotation=rotation, approach=rotation[:, 2])
 
 
 class SapienUR5eRobot(RobotPlugin):
@@ -123,6 +188,7 @@ class SapienUR5eRobot(RobotPlugin):
         self._step = 0
         self._seed = None
         self.placements: dict[int, str] = {}  # env index -> area ("target", "non_target", "dropped") of objects that left
+        self._failed: list[dict] = []  # category and box of each failed grasp since the last reset
 
     # ------------------------------------------------------------------ world
     def _make_env(self):
@@ -173,6 +239,7 @@ class SapienUR5eRobot(RobotPlugin):
         self._truth = None
         self._step = 0
         self.placements = {}
+        self._failed = []
 
     def _plan_including(self, seed: int, include: list[str]):
         """The first scene plan, from ``seed`` on through derived seeds, that has every ``include`` category."""
@@ -310,6 +377,8 @@ class SapienUR5eRobot(RobotPlugin):
             result, detail = GraspResult(success=False, duration_s=round(self._sim_time - started_sim, 3),
                                          failure_reason=f"internal error: {type(exc).__name__}: {exc}"), {}
         detail["wall_s"] = round(time.perf_counter() - started_wall, 3)
+        if self._env is not None and "grasp" in detail:  # a grasp was tried: its retry varies the pose
+            self._remember(action, result.success)
         if self.report_dir is not None and self._env is not None:
             self._write_step(frame, truth, action, result, detail)
         return result
@@ -341,22 +410,30 @@ class SapienUR5eRobot(RobotPlugin):
             candidates = self._grasp_candidates(action, observation)
         except GraspError as exc:
             return self._fail(started, f"no grasp for object {action.object}: {exc}", detail)
+        attempt = self._failed_attempts(action)
+        detail["attempt"] = attempt
+        candidates = [[_varied(c, action.category, attempt) for c in group] for group in candidates]
         planner = self._motion_planner()
         agent = self.env.agent
         q_start = agent.arm_qpos()
         chosen = None
-        for group in candidates:
-            for candidate in group:
-                planner.set_gripper_opening(candidate.opening)
-                q_pre = planner.ik(candidate.offset(PREGRASP_DISTANCE), seed=q_start)
-                if q_pre is None:
-                    continue
-                q_grasp = planner.ik(candidate.pose(), seed=q_pre)
-                if q_grasp is None:
-                    continue
-                if chosen is None or np.abs(q_pre - q_start).sum() < np.abs(chosen[1] - q_start).sum():
-                    chosen = (candidate, q_pre)
+        for tilt in APPROACH_TILTS:
+            for group in candidates:
+                for candidate in group:
+                    candidate = _tilted(candidate, tilt, self._base_xy()) if tilt else candidate
+                    planner.set_gripper_opening(candidate.opening)
+                    q_pre = planner.ik(candidate.offset(PREGRASP_DISTANCE), seed=q_start)
+                    if q_pre is None:
+                        continue
+                    q_grasp = planner.ik(candidate.pose(), seed=q_pre)
+                    if q_grasp is None:
+                        continue
+                    if chosen is None or np.abs(q_pre - q_start).sum() < np.abs(chosen[1] - q_start).sum():
+                        chosen = (candidate, q_pre)
+                if chosen is not None:
+                    break
             if chosen is not None:
+                detail["tilt_deg"] = tilt
                 break
         if chosen is None:
             tried = ", ".join(f"{g[0].kind} at ({g[0].position[0]:.2f}, {g[0].position[1]:.2f}, {g[0].position[2]:.2f}) m"
@@ -394,6 +471,22 @@ class SapienUR5eRobot(RobotPlugin):
             return self._fail(started, reason, detail, names)
         return GraspResult(success=True, duration_s=round(self._sim_time - started, 3), moved=names), detail
 
+    def _failed_attempts(self, action: GraspAction) -> int:
+        """How many grasps of this object (same category, box about where it was) failed since the reset."""
+        centre = np.array([(action.bbox[0] + action.bbox[2]) / 2, (action.bbox[1] + action.bbox[3]) / 2])
+        diagonal = max(math.hypot(action.bbox[2] - action.bbox[0], action.bbox[3] - action.bbox[1]), 1.0)
+        return sum(1 for f in self._failed if f["category"] == action.category
+                   and np.linalg.norm(f["centre"] - centre) <= SAME_OBJECT_SHIFT * diagonal)
+
+    def _remember(self, action: GraspAction, success: bool) -> None:
+        centre = np.array([(action.bbox[0] + action.bbox[2]) / 2, (action.bbox[1] + action.bbox[3]) / 2])
+        if success:
+            diagonal = max(math.hypot(action.bbox[2] - action.bbox[0], action.bbox[3] - action.bbox[1]), 1.0)
+            self._failed = [f for f in self._failed if not (f["category"] == action.category and
+                            np.linalg.norm(f["centre"] - centre) <= SAME_OBJECT_SHIFT * diagonal)]
+        else:
+            self._failed.append({"category": action.category, "centre": centre})
+
     def _grasp_candidates(self, action: GraspAction, observation: Observation) -> list[list]:
         """Groups of grasp candidates from the action's box and the observation's depth, preferred first.
 
@@ -425,7 +518,8 @@ class SapienUR5eRobot(RobotPlugin):
         groups: list[list] = []
         errors: list[str] = []
         try:
-            grasp = grasp_from_observation(observation, box, action.category, robot_base_xy=self._base_xy())
+            grasp = grasp_from_observation(observation, box, action.category, robot_base_xy=self._base_xy(),
+                                           carry_stack=bool(action.carries))
             if not grasp.fits:
                 raise GraspError(f"the object is {1000 * grasp.object_width:.0f} mm wide, more than the jaws open")
             rotation = grasp.rotation
