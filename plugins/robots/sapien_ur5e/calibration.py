@@ -8,6 +8,16 @@ detector's own misses are the recall file's business) and the grasp pose comes f
 the depth image.  A trial succeeds when the robot reports success: the jaws held the object
 through the lift and it left the table into the target area.
 
+**Carry rates** (``carry``: the probability that an object stably supported by one of this
+category stays on it while the supporter is carried) are measured the same way for the
+supporting categories of the scenes: each trial builds the supporter with a typical child
+(:data:`CARRY_SETUPS`: an apple on a plate, a spoon in a bowl, mug or cup, a cup on a saucer) at
+a seeded place and heading, lets it settle, checks in the physics labels that the child really
+rests stably on the supporter, and grasps the supporter (the perception-based grasp, the action
+carrying the child) into the target area.  ``carry`` = share of the successful lifts after which
+the child lies in the target area as well; the default carry is the pooled share.  Categories
+that support nothing in the scenes carry no ``carry`` entry and fall back to that default.
+
 Writes ``grasp_success_rates.json`` in the planners' capability format with
 ``"provisional": false``, the number of trials and the seed (``--install`` also replaces the
 planners' packaged file), ``calibration.md`` and a bar plot ``grasp_success_rates.png``.
@@ -23,7 +33,16 @@ from pathlib import Path
 
 from executive.plugins import Command
 
-__all__ = ["CalibrateGrasps", "measure_grasps", "write_rates_file"]
+__all__ = ["CalibrateGrasps", "CARRY_SETUPS", "carry_plan", "measure_carry", "measure_grasps", "write_rates_file"]
+
+# supporter -> (scene pattern, the categories it may use): the supporter with one typical child
+CARRY_SETUPS = {
+    "plate": ("fruit_on_plate", ("plate", "apple")),
+    "bowl": ("cutlery_in_container", ("bowl", "spoon")),
+    "mug": ("cutlery_in_container", ("mug", "spoon")),
+    "cup": ("cutlery_in_container", ("cup", "spoon")),
+    "saucer": ("cup_on_saucer", ("saucer", "cup")),
+}
 
 
 def measure_grasps(categories, trials: int, seed: int, image_size=(640, 480), progress=sys.stderr) -> dict:
@@ -65,45 +84,106 @@ def measure_grasps(categories, trials: int, seed: int, image_size=(640, 480), pr
     return results
 
 
-def _provisional_carry() -> dict:
-    from plugins.planners.capabilities import DEFAULT_SUCCESS_RATES
+def carry_plan(supporter: str, seed: int, x_range=(-0.15, 0.1), y_range=(-0.2, 0.2)):
+    """The supporter of :data:`CARRY_SETUPS` with its child at a seeded place and heading."""
+    import numpy as np
 
+    from .scene_sampler import pattern_plan
+
+    pattern, categories = CARRY_SETUPS[supporter]
+    rng = np.random.default_rng(seed)
+    centre = (float(rng.uniform(*x_range)), float(rng.uniform(*y_range)))
+    plan = pattern_plan(pattern, rng, categories=categories, budget=2, centre=centre, yaw=float(rng.uniform(-np.pi, np.pi)))
+    if plan is None or plan.objects[0].model.category != supporter:
+        raise ValueError(f"pattern {pattern} gave no {supporter} with a child")
+    return plan
+
+
+def measure_carry(supporters, trials: int, seed: int, image_size=(640, 480), progress=sys.stderr) -> dict:
+    """Per supporter: trials, lifts (the supporter left the table), stays (its child came along) and outcomes."""
+    from executive.messages import GraspAction, SceneSpec
+
+    from .robot_plugin import SapienUR5eRobot
+
+    robot = SapienUR5eRobot(objects=2, image_width=image_size[0], image_height=image_size[1], seed=seed)
+    results: dict = {}
+    started = time.monotonic()
     try:
-        data = json.loads(Path(DEFAULT_SUCCESS_RATES).read_text())
-    except (OSError, json.JSONDecodeError):
-        return {}
-    return {"default": data.get("default", {}).get("carry", 0.9),
-            **{k: v.get("carry") for k, v in data.get("categories", {}).items() if isinstance(v, dict)}}
+        for s_index, supporter in enumerate(supporters):
+            entry = {"trials": 0, "lifts": 0, "stays": 0, "outcomes": {}}
+
+            def count(outcome: str) -> None:
+                entry["outcomes"][outcome] = entry["outcomes"].get(outcome, 0) + 1
+
+            for trial in range(trials):
+                trial_seed = seed * 100_000 + 50_000 + s_index * 1000 + trial
+                robot.reset(SceneSpec(seed=trial_seed, options={"plan": carry_plan(supporter, trial_seed)}))
+                robot.observe()
+                truth = robot.ground_truth()
+                entry["trials"] += 1
+                base = next((o for o in truth.objects if o.category == supporter), None)
+                children = [] if base is None else [r.child for r in truth.relations if r.parent == base.id and r.kind == "stable"]
+                if base is None or not children:
+                    count("the child did not settle stably on the supporter")
+                    continue
+                result = robot.execute(GraspAction(object=base.id, category=supporter, bbox=base.bbox,
+                                                   destination="target", carries=tuple(children)))
+                if not result.success:
+                    count("grasp failed: " + (result.failure_reason or "unknown").split(":")[0])
+                    continue
+                entry["lifts"] += 1
+                if all(robot.placements.get(c) == "target" for c in children):
+                    entry["stays"] += 1
+                    count("the child stayed on")
+                else:
+                    count("the child fell off")
+            results[supporter] = entry
+            if progress is not None:
+                print(f"[{time.monotonic() - started:7.1f} s] carry on {supporter}: {entry['stays']}/{entry['lifts']} lifts "
+                      f"({entry['trials']} trials)", file=progress, flush=True)
+    finally:
+        robot.close()
+    return results
 
 
-def write_rates_file(path: Path, results: dict, trials: int, seed: int, wall_s: float) -> dict:
-    """The capability file: grasp = measured rate (floored so that 0/N stays a valid probability)."""
-    carry = _provisional_carry()
+def write_rates_file(path: Path, results: dict, trials: int, seed: int, wall_s: float, carry: dict | None = None,
+                     carry_trials: int = 0) -> dict:
+    """The capability file: grasp = measured rate (floored so that 0/N stays a valid probability), carry = measured share."""
+    carry = carry or {}
     categories = {}
     for name, entry in results.items():
         n = max(entry["trials"], 1)
         rate = entry["successes"] / n
-        categories[name] = {
-            "grasp": round(max(rate, 0.5 / n), 4),
-            "carry": float(carry.get(name, carry.get("default", 0.9)) or 0.9),
-            "successes": entry["successes"],
-            "trials": entry["trials"],
-        }
+        categories[name] = {"grasp": round(max(rate, 0.5 / n), 4), "successes": entry["successes"], "trials": entry["trials"]}
+    lifts = sum(e["lifts"] for e in carry.values())
+    stays = sum(e["stays"] for e in carry.values())
+    default_carry = round(stays / lifts, 4) if lifts else 0.5
+    for name, entry in carry.items():
+        row = categories.setdefault(name, {})
+        # no successful lift says nothing about carrying: the pooled share stands in
+        lifted = max(entry["lifts"], 1)
+        row["carry"] = round(max(entry["stays"] / lifted, 0.5 / lifted), 4) if entry["lifts"] else default_carry
+        row.update(carry_trials=entry["trials"], carry_lifts=entry["lifts"], carry_stays=entry["stays"])
     total = sum(e["trials"] for e in results.values())
     hits = sum(e["successes"] for e in results.values())
     data = {
         "provisional": False,
-        "note": ("Grasp success rates measured in simulation by `executive calibrate grasps` (isolated object, "
-                 "perception-based grasp from the visible box and the depth image, paper Fig. 5). 'carry' is not "
-                 "measured yet and keeps the previous hand-chosen value."),
+        "note": ("Measured in simulation by `executive calibrate grasps`: grasp = isolated object, perception-based "
+                 "grasp from the visible box and the depth image (paper Fig. 5); carry = the supporter with a typical "
+                 "child, grasped the same way carrying the child. Categories without 'carry' support nothing in the "
+                 "scenes and use the default carry, the pooled measured share."),
         "trials": trials,
+        "carry_trials": carry_trials,
         "seed": seed,
         "wall_s": round(wall_s, 1),
         "fields": {
             "grasp": "measured successes / trials (at least 0.5 / trials, so a probability stays positive)",
-            "carry": "probability that an object stably supported by one of this category stays on it while carried (not measured)",
+            "carry": ("probability that an object stably supported by one of this category stays on it while carried: "
+                      "carry_stays / carry_lifts (successful lifts of the supporter with a child on it; at least "
+                      "0.5 / carry_lifts; the default's pooled share where no lift succeeded)"),
         },
-        "default": {"grasp": round(hits / total, 4) if total else 0.85, "carry": float(carry.get("default", 0.9))},
+        "default": {"grasp": round(hits / total, 4) if total else 0.85, "carry": default_carry,
+                    "carry_lifts": lifts, "carry_stays": stays},
         "categories": categories,
     }
     path.write_text(json.dumps(data, indent=2) + "\n")
@@ -132,6 +212,17 @@ def _plot(path: Path, results: dict, trials: int) -> None:
     plt.close(fig)
 
 
+def _carry_table(carry: dict, data: dict) -> str:
+    if not carry:
+        return ""
+    rows = [f"| {name} | {CARRY_SETUPS[name][1][1]} | {e['stays']}/{e['lifts']} | {data['categories'][name]['carry']:.2f} | "
+            f"{e['trials']} | {'; '.join(f'{k} x{v}' for k, v in e['outcomes'].items()) or '-'} |" for name, e in carry.items()]
+    return ("\n## Carry rates\n\nThe supporter grasped with a typical child on it; carry = share of the successful lifts "
+            f"after which the child arrived too (default, pooled: {data['default']['carry']:.2f}).\n\n"
+            "| supporter | child | child stayed / lifts | carry | trials | outcomes |\n|---|---|---|---|---|---|\n"
+            + "\n".join(rows) + "\n")
+
+
 class CalibrateGrasps(Command):
     help = "measure each category's grasp success rate in simulation (paper Fig. 5)"
 
@@ -141,6 +232,8 @@ class CalibrateGrasps(Command):
         parser.add_argument("--seed", type=int, default=0, help="seed of instances, places and camera noise")
         parser.add_argument("--image-size", default="640x480", help="camera image WxH (default: 640x480)")
         parser.add_argument("--out", type=Path, default=Path("out/calibration"), help="output directory")
+        parser.add_argument("--carry-trials", type=int, default=10,
+                            help="lifts of each supporting category with a child on it (default: 10; 0 skips)")
         parser.add_argument("--install", action="store_true",
                             help="also replace the planners' packaged grasp_success_rates.json")
 
@@ -156,10 +249,13 @@ class CalibrateGrasps(Command):
         width, _, height = args.image_size.partition("x")
         started = time.monotonic()
         results = measure_grasps(categories, args.trials, args.seed, (int(width), int(height)))
+        supporters = [c for c in CARRY_SETUPS if c in categories]
+        carry = measure_carry(supporters, args.carry_trials, args.seed, (int(width), int(height))) if args.carry_trials > 0 else {}
         wall = time.monotonic() - started
         args.out.mkdir(parents=True, exist_ok=True)
-        data = write_rates_file(args.out / "grasp_success_rates.json", results, args.trials, args.seed, wall)
-        (args.out / "calibration_trials.json").write_text(json.dumps(results, indent=2) + "\n")
+        data = write_rates_file(args.out / "grasp_success_rates.json", results, args.trials, args.seed, wall, carry,
+                                args.carry_trials)
+        (args.out / "calibration_trials.json").write_text(json.dumps({**results, "carry": carry}, indent=2) + "\n")
         _plot(args.out / "grasp_success_rates.png", results, args.trials)
         rows = []
         for name, entry in results.items():
@@ -172,11 +268,12 @@ class CalibrateGrasps(Command):
             "# Grasp calibration (simulated UR5e)\n\n"
             f"{args.trials} trials per category, seed {args.seed}, wall time {wall:.0f} s.\n\n"
             "| category | successes | rate | mean sim s per successful grasp-and-place | failures |\n"
-            "|---|---|---|---|---|\n" + "\n".join(rows) + "\n")
+            "|---|---|---|---|---|\n" + "\n".join(rows) + "\n" + _carry_table(carry, data))
         if args.install:
             from plugins.planners.capabilities import DEFAULT_SUCCESS_RATES
 
             Path(DEFAULT_SUCCESS_RATES).write_text((args.out / "grasp_success_rates.json").read_text())
         print(json.dumps({"out": str(args.out), "wall_s": round(wall, 1),
-                          "rates": {k: v["grasp"] for k, v in data["categories"].items()}}))
+                          "rates": {k: v["grasp"] for k, v in data["categories"].items()},
+                          "carry": {k: v["carry"] for k, v in data["categories"].items() if "carry" in v}}))
         return 0
