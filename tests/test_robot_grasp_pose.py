@@ -208,3 +208,89 @@ def test_cutlery_grasp_puts_the_fingertips_at_the_table_at_the_volume_centroid()
     assert -0.03 < along < -0.005
     across = float(np.dot(grasp.position[:2] - centre, [-axis[1], axis[0]]))
     assert abs(across) < 0.006
+
+
+def test_apple_in_a_bowl_is_grasped_alone_with_the_fingers_above_the_bowl():
+    """The box's corners show the bowl: the jaws open for the apple and the fingers stay out of the bowl."""
+    pose = camera_pose()
+    centre, rim, height = (0.05, 0.05), 0.07, 0.05
+    apple = sphere_points(centre=centre, radius=0.035) + np.array([0.0, 0.0, 0.006])
+    scene = np.concatenate([bowl_points(centre=centre, rim=rim, height=height), apple])
+    depth, _ = render(scene, pose)
+    _, apple_box = render(apple, pose)
+    grasp = grasp_from_depth(depth, K, pose, apple_box, "apple")
+    assert np.linalg.norm(grasp.position[:2] - centre) < 0.012
+    assert grasp.opening < 0.11  # the apple's 70 mm and the jaw margin, not the bowl's width
+    fingertips = grasp.position[2] - 0.025
+    assert fingertips >= height  # the pads close above the rim, around the apple's upper half
+    assert fingertips < 0.006 + 0.07 - 0.01  # and still below the apple's top
+
+
+def test_apple_on_the_table_keeps_the_grip_at_its_middle():
+    pose = camera_pose()
+    depth, bbox = render(sphere_points(), pose)
+    grasp = grasp_from_depth(depth, K, pose, bbox, "apple")
+    # nothing stands around it: the fingertips go below the equator (z = 0.04)
+    assert grasp.position[2] - 0.025 < 0.04
+
+
+def test_the_robots_own_gripper_in_the_box_is_no_part_of_the_object():
+    """At the bottom of the wrist camera's image the robot sees its own fingers, half a metre up."""
+    pose = camera_pose()
+    centre = (0.05, 0.0)
+    depth, bbox = render(plate_points(centre), pose)
+    reference = grasp_from_depth(depth, K, pose, bbox, "plate")
+    fingers = np.stack(np.meshgrid(np.arange(-0.02, 0.02, 0.002), np.arange(-0.02, 0.02, 0.002), [0.0]), -1).reshape(-1, 3)
+    fingers += np.array([-0.12, 0.0, 0.45])
+    depth_with, _ = render(np.concatenate([plate_points(centre), fingers]), pose)
+    assert inside(bbox, project(pose, np.array([-0.12, 0.0, 0.45])))
+    grasp = grasp_from_depth(depth_with, K, pose, bbox, "plate")
+    assert grasp.measure.top == pytest.approx(reference.measure.top, abs=0.003)
+    assert grasp.position[2] == pytest.approx(reference.position[2], abs=0.002)
+
+
+def plate_with_floor(centre=(0.05, 0.0), lift=0.0, step=0.002) -> np.ndarray:
+    xy = np.stack(np.meshgrid(np.arange(-0.09, 0.09, step), np.arange(-0.09, 0.09, step)), -1).reshape(-1, 2)
+    xy = xy[np.linalg.norm(xy, axis=1) < 0.09] + np.asarray(centre)
+    floor = np.concatenate([xy, np.full((len(xy), 1), 0.006 + lift)], axis=1)
+    return np.concatenate([plate_points(centre, lift), floor])
+
+
+def test_top_plate_of_a_stack_is_pinched_above_the_plate_under_it_when_nothing_is_carried():
+    pose = camera_pose()
+    stack = np.concatenate([plate_with_floor(), plate_with_floor(lift=0.012)])
+    depth, bbox = render(stack, pose)
+    carried = grasp_from_depth(depth, K, pose, bbox, "plate", carry_stack=True)
+    alone = grasp_from_depth(depth, K, pose, bbox, "plate", carry_stack=False)
+    top = carried.measure.top
+    assert top == pytest.approx(0.032, abs=0.003)
+    assert carried.position[2] == pytest.approx(0.031, abs=0.002)  # the bottom rim: the stack comes along
+    # fingertips above the lower plate's rim (12 mm under the top), below the top plate's
+    assert top - 0.012 < alone.position[2] - 0.025 < top
+    # a lone plate keeps its low rim grasp whatever the action carries: its floor is a plate's floor
+    depth, bbox = render(plate_with_floor(), pose)
+    lone = grasp_from_depth(depth, K, pose, bbox, "plate", carry_stack=False)
+    assert lone.position[2] == pytest.approx(0.031, abs=0.002)
+
+
+def knife_leaning_into_bowl(bowl_centre=(0.1, 0.0), step=0.0008):
+    """A knife from the table (x < -0.02) up over the rim of a bowl at ``bowl_centre``, along +x; (knife, bowl) points."""
+    s, t = np.meshgrid(np.arange(-0.1, 0.09, step), np.arange(-0.008, 0.008, step))
+    s, t = s.reshape(-1), t.reshape(-1)
+    rise = np.clip(s + 0.02, 0.0, None) * (0.07 / 0.09)  # flat on the table until x = -0.02, then up to the rim
+    knife = np.stack([s, t, 0.004 + rise], axis=1)
+    return knife, bowl_points(centre=bowl_centre, rim=0.07, height=0.065)
+
+
+def test_leaning_knife_is_gripped_where_the_pads_land_on_the_table_not_at_the_bowl():
+    from plugins.robots.sapien_ur5e.perception_grasp import PAD_HALF_LENGTH, grasp_candidates
+
+    pose = camera_pose()
+    knife, bowl = knife_leaning_into_bowl()
+    depth, _ = render(np.concatenate([knife, bowl]), pose)
+    _, bbox = render(knife, pose)
+    grasp = grasp_candidates("knife", bbox, depth, K, pose)[0]
+    # far from the bowl's rim (x = 0.03), where the knife lies on the table: fingertips at the table
+    assert grasp.position[0] < 0.0
+    assert grasp.position[2] - PAD_HALF_LENGTH == pytest.approx(0.0, abs=0.003)
+    assert abs(float(np.dot(grasp.rotation[:2, 1], [1.0, 0.0]))) < 0.15  # jaws across the knife

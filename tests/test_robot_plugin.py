@@ -40,6 +40,86 @@ def test_options_are_checked():
         SapienUR5eRobot(image_width=2)
 
 
+def _candidate(kind="top_down", position=(0.3, 0.1, 0.03), opening=0.06):
+    from plugins.robots.sapien_ur5e.perception_grasp import GraspCandidate, _frame
+
+    rotation = _frame(np.array([0.0, 0.0, -1.0]), np.array([0.0, 1.0, 0.0]))
+    return GraspCandidate(np.array(position, dtype=float), rotation, rotation[:, 2], opening, kind, 0.0, 0.05)
+
+
+def test_a_retry_of_the_same_object_varies_the_grasp():
+    from plugins.robots.sapien_ur5e.perception_grasp import PAD_HALF_LENGTH
+    from plugins.robots.sapien_ur5e.robot_plugin import RETRY_VARIATIONS, _varied
+
+    fruit = _candidate()
+    assert _varied(fruit, "apple", 0) is fruit
+    turned = _varied(fruit, "apple", 1)
+    assert abs(float(np.dot(turned.rotation[:, 1], fruit.rotation[:, 1]))) < 1e-6  # jaws turned 90 degrees
+    assert np.allclose(turned.approach, [0.0, 0.0, -1.0])
+    poses = {tuple(np.round(_varied(fruit, "apple", k).position, 4)) + tuple(np.round(_varied(fruit, "apple", k).rotation[:, 1], 3))
+             for k in range(len(RETRY_VARIATIONS["top_down"]))}
+    assert len(poses) == len(RETRY_VARIATIONS["top_down"])  # every retry in a cycle is a different grasp
+    # lower, but never deeper than a millimetre into the table
+    low = _candidate(position=(0.3, 0.1, PAD_HALF_LENGTH + 0.002))
+    assert _varied(low, "apple", 2).position[2] >= PAD_HALF_LENGTH - 0.001 - 1e-9
+    # a utensil is gripped elsewhere along itself, across it as before
+    knife = _varied(fruit, "knife", 1)
+    assert np.linalg.norm(knife.position - fruit.position) == pytest.approx(0.02)
+    assert abs(float(np.dot(knife.position - fruit.position, fruit.rotation[:, 1]))) < 1e-9
+    assert np.allclose(knife.rotation, fruit.rotation)
+
+
+def test_failed_grasps_of_an_object_are_counted_until_it_is_taken():
+    from plugins.robots.sapien_ur5e.robot_plugin import SapienUR5eRobot
+
+    robot = SapienUR5eRobot()
+    apple = GraspAction(object=3, category="apple", bbox=(100, 100, 140, 140), destination="target")
+    moved_a_little = GraspAction(object=5, category="apple", bbox=(104, 98, 146, 139), destination="target")
+    other = GraspAction(object=4, category="apple", bbox=(300, 100, 340, 140), destination="target")
+    assert robot._failed_attempts(apple) == 0
+    robot._remember(apple, False)
+    robot._remember(moved_a_little, False)
+    assert robot._failed_attempts(apple) == 2 and robot._failed_attempts(other) == 0
+    robot._remember(moved_a_little, True)
+    assert robot._failed_attempts(apple) == 0
+
+
+def test_a_far_grasp_leans_away_from_the_robot_without_going_deeper():
+    from plugins.robots.sapien_ur5e.robot_plugin import _tilted
+
+    base = (-0.62, 0.0)
+    upright = _candidate(position=(0.3, 0.1, 0.03))
+    leaned = _tilted(upright, 30.0, base)
+    radial = np.array([0.92, 0.1]) / np.linalg.norm([0.92, 0.1])
+    assert float(np.dot(leaned.approach[:2], radial)) == pytest.approx(np.sin(np.radians(30)), abs=1e-6)
+    assert leaned.approach[2] == pytest.approx(-np.cos(np.radians(30)), abs=1e-6)
+    assert np.allclose(leaned.position[:2], upright.position[:2])
+    corners = lambda c: [(c.position + c.rotation @ np.array([x, y, 0.025]))[2]  # noqa: E731
+                         for x in (-0.011, 0.011) for y in (-c.opening / 2, c.opening / 2)]
+    assert min(corners(leaned)) >= min(corners(upright)) - 1e-9
+
+
+def test_calibration_file_has_measured_carry_rates_and_no_hand_chosen_value(tmp_path):
+    from plugins.planners.capabilities import Capabilities
+    from plugins.robots.sapien_ur5e.calibration import CARRY_SETUPS, carry_plan, write_rates_file
+
+    grasps = {"plate": {"trials": 20, "successes": 15}, "apple": {"trials": 20, "successes": 20}}
+    carry = {"plate": {"trials": 10, "lifts": 8, "stays": 6, "outcomes": {}},
+             "saucer": {"trials": 10, "lifts": 0, "stays": 0, "outcomes": {}}}
+    data = write_rates_file(tmp_path / "rates.json", grasps, 20, 0, 1.0, carry, 10)
+    assert data["categories"]["plate"]["carry"] == 0.75
+    assert data["categories"]["plate"]["carry_lifts"] == 8 and data["categories"]["plate"]["carry_stays"] == 6
+    assert data["default"]["carry"] == 0.75  # pooled over every lift
+    assert data["categories"]["saucer"]["carry"] == 0.75  # no lift succeeded: the pooled share stands in
+    assert "carry" not in data["categories"]["apple"]  # supports nothing: the default applies
+    capabilities = Capabilities.load(tmp_path / "rates.json")
+    assert capabilities.carry("plate") == 0.75 and capabilities.carry("apple") == 0.75
+    assert capabilities.grasp("plate") == 0.75
+    for supporter, (_, categories) in CARRY_SETUPS.items():
+        plan = carry_plan(supporter, 7)
+        assert [o.model.category for o in plan.objects] == list(categories)
+
+
 def test_execute_before_reset_is_a_failure_not_an_exception():
     from plugins.robots.sapien_ur5e.robot_plugin import SapienUR5eRobot
 
@@ -172,11 +252,13 @@ def test_calibration_writes_a_capability_file_the_planners_read(tmp_path):
     command = CalibrateGrasps()
     parser = argparse.ArgumentParser()
     command.add_arguments(parser)
-    args = parser.parse_args(["--trials", "2", "--categories", "apple,fork", "--image-size", "320x240", "--out", str(tmp_path)])
+    args = parser.parse_args(["--trials", "2", "--categories", "apple,fork,saucer", "--carry-trials", "2",
+                              "--image-size", "320x240", "--out", str(tmp_path)])
     assert command.run(args) == 0
     data = __import__("json").loads((tmp_path / "grasp_success_rates.json").read_text())
-    assert data["provisional"] is False and data["trials"] == 2
-    assert set(data["categories"]) == {"apple", "fork"}
+    assert data["provisional"] is False and data["trials"] == 2 and data["carry_trials"] == 2
+    assert set(data["categories"]) == {"apple", "fork", "saucer"}
+    assert data["categories"]["saucer"]["carry_trials"] == 2 and "carry" not in data["categories"]["apple"]
     capabilities = Capabilities.load(tmp_path / "grasp_success_rates.json")
     # the recall file is still provisional (the perception issue measures it); the grasp rates are not
     assert 0.0 < capabilities.grasp("apple") <= 1.0 and capabilities.grasp_rates["apple"] == data["categories"]["apple"]["grasp"]
