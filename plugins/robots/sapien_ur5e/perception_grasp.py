@@ -222,6 +222,7 @@ CUTLERY_HALF_OPENING = 0.03
 # a utensil higher than this above the surface the pads would land on is gripped in the air
 # (a knife standing in a mug, a spoon across a bowl) with the fingertips this far under its top
 CUTLERY_AIR_GAP = 0.035
+CUTLERY_FLAT = 0.02  # a utensil no higher than this above the support lies flat on it
 CUTLERY_AIR_FINGERTIPS = 0.012
 
 
@@ -249,7 +250,10 @@ def _pixels_and_points(bbox, depth_mm, intrinsics, camera_pose, grow: float = 0.
 
 
 def _utensil_grip(bbox, depth_mm, intrinsics, camera_pose, support_z: float):
-    """Where and how low to grip a utensil: (grip xy, long axis (3,), fingertip height), or None.
+    """Where and how low to grip a raised utensil: (grip xy, long axis (3,), fingertip height), or None.
+
+    None for a utensil that lies flat on its support (the volume-centroid grip of
+    :func:`grasp_candidates` takes those).
 
     A utensil runs from corner to corner of its box; the box also holds whatever it lies on or
     leans into (a bowl's rim, a mug).  The utensil's own pixels are those above the support near
@@ -275,8 +279,8 @@ def _utensil_grip(bbox, depth_mm, intrinsics, camera_pose, support_z: float):
         if best is None or on_line.sum() > best.sum():
             best = on_line
     band = pts[best]
-    if len(band) < MIN_POINTS:
-        return None
+    if len(band) < MIN_POINTS or float(np.percentile(band[:, 2], 98)) - support_z < CUTLERY_FLAT:
+        return None  # too few points, or a utensil lying flat: the volume-centroid grip takes it
     centre = np.median(band[:, :2], axis=0)
     eigvals, eigvecs = np.linalg.eigh(np.cov((band[:, :2] - centre).T))
     axis = eigvecs[:, 1]
