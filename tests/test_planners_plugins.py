@@ -152,7 +152,10 @@ def test_bad_targets_raise_clear_errors(planner):
 
 def test_pomdp_options_and_capability_files(tmp_path):
     rates = json.loads((EXAMPLES.parent / "grasp_success_rates.json").read_text())
-    assert rates["provisional"] is True
+    # the packaged rates are measured in simulation (executive calibrate grasps --install), every
+    # grasp rate with its trials; the recalls stay provisional until perception is trained
+    assert rates["provisional"] is False
+    assert all(entry["trials"] > 0 for entry in rates["categories"].values())
     assert json.loads((EXAMPLES.parent / "category_recall.json").read_text())["provisional"] is True
     rates["categories"]["plate"]["carry"] = 1.0
     path = tmp_path / "rates.json"
