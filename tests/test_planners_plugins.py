@@ -246,3 +246,28 @@ def test_sampled_structures_of_a_certain_belief_are_the_principle():
         probs[c, p] = np.eye(5)[[1, 0, 3, 2, 4][cls]]
     st = sample_structures(probs, np.array([True, True, True, False]), 16, np.random.default_rng(0))
     assert st.relevant == {0, 1, 2, 3} and st.carrier == {1: 0, 2: 1} and st.aos == {0, 3} and st.frequency == 1.0
+
+
+def test_carry_rates_may_depend_on_the_child(tmp_path):
+    # a plate keeps a bowl but not an apple: the POMDP lifts the plate with the bowl on it and
+    # takes the apple off first
+    from executive.messages import Relation, SceneObject
+    from plugins.planners.capabilities import Capabilities
+
+    rates = {"provisional": False, "default": {"grasp": 0.9, "carry": 0.9},
+             "categories": {"plate": {"grasp": 0.9, "carry": 0.05, "carry_by_child": {"bowl": 0.95}},
+                            "bowl": {"grasp": 0.9}, "apple": {"grasp": 0.95}}}
+    path = tmp_path / "rates.json"
+    path.write_text(json.dumps(rates))
+    caps = Capabilities.load(path)
+    assert caps.carry("plate", "bowl") == 0.95 and caps.carry("plate", "apple") == 0.05 and caps.carry("plate") == 0.05
+    assert caps.carry("bowl", "apple") == 0.9  # no entry: the default
+    planner = HsrnPomdpPlanner(success_rates_file=str(path))
+    for child, grasps in (("bowl", [0]), ("apple", [1, 0])):
+        scene = SceneGraph(objects=(SceneObject(0, "plate", 1.0, None), SceneObject(1, child, 1.0, None)),
+                           relations=(Relation(0, 1, "stable"),))
+        assert [s.object for s in planner.plan(scene, [0, 1]).chain] == grasps, child
+    bad = dict(rates, categories={"plate": {"grasp": 0.9, "carry_by_child": {"bowl": 2.0}}})
+    path.write_text(json.dumps(bad))
+    with pytest.raises(MessageError, match="carry_by_child.bowl"):
+        Capabilities.load(path)

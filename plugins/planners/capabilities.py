@@ -3,6 +3,10 @@
 Read from ``grasp_success_rates.json`` and ``category_recall.json`` (packaged beside this
 module; a planner option points elsewhere).  Both files may say ``"provisional": true``: the
 values are then hand-chosen stand-ins until the robot and perception issues measure them.
+
+Carry retention may depend on what is carried (an apple rolls off a lifted plate, a bowl may
+not): a category entry's ``carry_by_child`` (``{child category: rate}``) refines its ``carry``,
+which stays the rate for every other child.
 """
 
 from __future__ import annotations
@@ -46,6 +50,7 @@ class Capabilities:
 
     grasp_rates: Mapping[str, float] = field(default_factory=dict)
     carry_rates: Mapping[str, float] = field(default_factory=dict)
+    carry_by_child: Mapping[tuple[str, str], float] = field(default_factory=dict)
     recalls: Mapping[str, float] = field(default_factory=dict)
     default_grasp: float = 1.0
     default_carry: float = 1.0
@@ -55,7 +60,12 @@ class Capabilities:
     def grasp(self, category: str) -> float:
         return self.grasp_rates.get(category, self.default_grasp)
 
-    def carry(self, category: str) -> float:
+    def carry(self, category: str, child: str | None = None) -> float:
+        """P(an object stably on one of ``category`` stays while it is carried); ``child``: that object's category."""
+        if child is not None:
+            rate = self.carry_by_child.get((category, child))
+            if rate is not None:
+                return rate
         return self.carry_rates.get(category, self.default_carry)
 
     def recall(self, category: str) -> float:
@@ -73,6 +83,7 @@ class Capabilities:
         rates = _read(rates_path)
         grasp: dict[str, float] = {}
         carry: dict[str, float] = {}
+        by_child: dict[tuple[str, str], float] = {}
         default = rates.get("default", {"grasp": 1.0, "carry": 1.0})
         d_grasp = _probability(default.get("grasp", 1.0), "default.grasp")
         d_carry = _probability(default.get("carry", 1.0), "default.carry")
@@ -84,11 +95,18 @@ class Capabilities:
                 raise MessageError(where, f"expected {{'grasp': p, 'carry': q}}, got {entry!r}")
             grasp[name] = _probability(entry.get("grasp", d_grasp), f"{where}.grasp")
             carry[name] = _probability(entry.get("carry", d_carry), f"{where}.carry")
+            children = entry.get("carry_by_child", {})
+            if not isinstance(children, Mapping):
+                raise MessageError(f"{where}.carry_by_child", f"expected {{child category: rate}}, got {children!r}")
+            for child, value in children.items():
+                rate = value.get("carry") if isinstance(value, Mapping) else value
+                by_child[(name, str(child))] = _probability(rate, f"{where}.carry_by_child.{child}")
         recall_data = _read(recall_path)
         recalls = {n: _probability(v, f"categories.{n}") for n, v in recall_data["categories"].items()}
         return cls(
             grasp_rates=MappingProxyType(grasp),
             carry_rates=MappingProxyType(carry),
+            carry_by_child=MappingProxyType(by_child),
             recalls=MappingProxyType(recalls),
             default_grasp=d_grasp,
             default_carry=d_carry,

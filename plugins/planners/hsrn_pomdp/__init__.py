@@ -29,7 +29,7 @@ Ours (the paper leaves these open):
   ordinary children and of natural parents are Poisson-binomial under the factored belief) and
   through an *accident* term: an object planned to be carried that is not (its support was
   weak, or it has a second supporter) or that slides off (``carry`` rate of the carrier's
-  category) costs ``accident_penalty`` (-20: the price of two grasps) and, if it is a target,
+  category for the child's category) costs ``accident_penalty`` (-20: the price of two grasps) and, if it is a target,
   a later grasp of its own.  The fall is charged only on the probability that the child lies
   on its carrier at all (``P(carrier supports child) - P(stays)``); a child that is not on it
   is not disturbed and only needs its own grasp (fixed: it used to be charged on
@@ -207,7 +207,8 @@ class _Search:
         self.above = belief.above_matrix()
         cats = belief.categories
         self.grasp_rate = np.array([caps.grasp(c) for c in cats])
-        self.carry_rate = np.array([caps.carry(c) for c in cats])
+        # carry_rate[p, x]: x stays on carrier p while p is carried (may depend on x's category)
+        self.carry_rate = np.array([[caps.carry(c, d) for d in cats] for c in cats])
         self.recall = np.array([caps.recall(c) for c in cats])
         # P(p is u's only support and that support is stable)
         log_free = np.log(np.clip(1.0 - sup, 1e-300, None))
@@ -290,7 +291,7 @@ class _Search:
                 if x == r:
                     continue
                 p = parent_of[x]
-                stays = self.p_carry[p, x] * self.carry_rate[p]
+                stays = self.p_carry[p, x] * self.carry_rate[p, x]
                 regrasp = self._separate_value(x) if self.is_target[x] else 0.0
                 # An accident needs x to lie on p: if p does not support x at all, lifting p
                 # disturbs nothing and x (a target) just needs its own grasp later.
