@@ -211,9 +211,14 @@ def test_cli_run_with_a_planner_served_by_executive_serve(run_cli):
 
 
 @pytest.mark.parametrize("planner, grasps", [("traversal", 5), ("hsrn_pomdp", 3)])
-def test_clear_table_with_the_shipped_planners(run_cli, planner, grasps):
+def test_clear_table_with_the_shipped_planners(run_cli, planner, grasps, tmp_path):
     # traversal removes one object per grasp; hsrn_pomdp lifts stably stacked objects together
-    result = run_cli("run", "trees/clear_table.xml", *DOUBLE_PLUGINS, "--planner", planner)
+    # when the robot carries well (the packaged file holds the simulated UR5e's measured rates,
+    # whose plate drops what it carries, and the POMDP rightly lifts the bowl off it first there)
+    rates = tmp_path / "rates.json"
+    rates.write_text(json.dumps({"default": {"grasp": 0.9, "carry": 0.97}, "categories": {}}))
+    options = ["-o", f"planner.success_rates_file={rates}"] if planner.startswith("hsrn") else []
+    result = run_cli("run", "trees/clear_table.xml", *DOUBLE_PLUGINS, "--planner", planner, *options)
     assert result.returncode == 0, result.stderr
     assert summary_of(result)["grasps"] == grasps
 
