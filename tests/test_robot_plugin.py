@@ -104,20 +104,25 @@ def test_calibration_file_has_measured_carry_rates_and_no_hand_chosen_value(tmp_
     from plugins.robots.sapien_ur5e.calibration import CARRY_SETUPS, carry_plan, write_rates_file
 
     grasps = {"plate": {"trials": 20, "successes": 15}, "apple": {"trials": 20, "successes": 20}}
-    carry = {"plate": {"trials": 10, "lifts": 8, "stays": 6, "outcomes": {}},
-             "saucer": {"trials": 10, "lifts": 0, "stays": 0, "outcomes": {}}}
-    data = write_rates_file(tmp_path / "rates.json", grasps, 20, 0, 1.0, carry, 10)
-    assert data["categories"]["plate"]["carry"] == 0.75
-    assert data["categories"]["plate"]["carry_lifts"] == 8 and data["categories"]["plate"]["carry_stays"] == 6
-    assert data["default"]["carry"] == 0.75  # pooled over every lift
-    assert data["categories"]["saucer"]["carry"] == 0.75  # no lift succeeded: the pooled share stands in
+    fruit = {"trials": 5, "lifts": 4, "stays": 0, "outcomes": {}, "children": ["apple", "pear"]}
+    bowl = {"trials": 5, "lifts": 4, "stays": 4, "outcomes": {}, "children": ["bowl"]}
+    carry = {"plate": {"trials": 10, "lifts": 8, "stays": 4, "outcomes": {}, "kinds": {"fruit": fruit, "bowl": bowl}},
+             "saucer": {"trials": 10, "lifts": 0, "stays": 0, "outcomes": {}, "kinds": {}}}
+    data = write_rates_file(tmp_path / "rates.json", grasps, 20, 0, 1.0, carry, 5)
+    plate = data["categories"]["plate"]
+    assert plate["carry"] == 0.5 and plate["carry_lifts"] == 8 and plate["carry_stays"] == 4  # pooled over its kinds
+    assert plate["carry_by_child"]["bowl"]["carry"] == 1.0
+    assert plate["carry_by_child"]["apple"]["carry"] == plate["carry_by_child"]["pear"]["carry"] == 0.125  # 0 of 4, floored
+    assert data["default"]["carry"] == 0.5  # pooled over every lift
+    assert data["categories"]["saucer"]["carry"] == 0.5  # no lift succeeded: the pooled share stands in
     assert "carry" not in data["categories"]["apple"]  # supports nothing: the default applies
     capabilities = Capabilities.load(tmp_path / "rates.json")
-    assert capabilities.carry("plate") == 0.75 and capabilities.carry("apple") == 0.75
+    assert capabilities.carry("plate", "bowl") == 1.0 and capabilities.carry("plate", "apple") == 0.125
+    assert capabilities.carry("plate", "mug") == 0.5 and capabilities.carry("apple") == 0.5
     assert capabilities.grasp("plate") == 0.75
-    for supporter, (_, categories) in CARRY_SETUPS.items():
-        plan = carry_plan(supporter, 7)
-        assert [o.model.category for o in plan.objects] == list(categories)
+    for (supporter, kind), (_, children) in CARRY_SETUPS.items():
+        plan = carry_plan(supporter, kind, 7)
+        assert plan.objects[0].model.category == supporter and plan.objects[1].model.category in children
 
 
 def test_execute_before_reset_is_a_failure_not_an_exception():
@@ -259,6 +264,7 @@ def test_calibration_writes_a_capability_file_the_planners_read(tmp_path):
     assert data["provisional"] is False and data["trials"] == 2 and data["carry_trials"] == 2
     assert set(data["categories"]) == {"apple", "fork", "saucer"}
     assert data["categories"]["saucer"]["carry_trials"] == 2 and "carry" not in data["categories"]["apple"]
+    assert set(data["categories"]["saucer"].get("carry_by_child", {})) <= {"cup"}
     capabilities = Capabilities.load(tmp_path / "grasp_success_rates.json")
     # the recall file is still provisional (the perception issue measures it); the grasp rates are not
     assert 0.0 < capabilities.grasp("apple") <= 1.0 and capabilities.grasp_rates["apple"] == data["categories"]["apple"]["grasp"]

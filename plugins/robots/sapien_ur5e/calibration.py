@@ -9,14 +9,19 @@ the depth image.  A trial succeeds when the robot reports success: the jaws held
 through the lift and it left the table into the target area.
 
 **Carry rates** (``carry``: the probability that an object stably supported by one of this
-category stays on it while the supporter is carried) are measured the same way for the
-supporting categories of the scenes: each trial builds the supporter with a typical child
-(:data:`CARRY_SETUPS`: an apple on a plate, a spoon in a bowl, mug or cup, a cup on a saucer) at
-a seeded place and heading, lets it settle, checks in the physics labels that the child really
-rests stably on the supporter, and grasps the supporter (the perception-based grasp, the action
-carrying the child) into the target area.  ``carry`` = share of the successful lifts after which
-the child lies in the target area as well; the default carry is the pooled share.  Categories
-that support nothing in the scenes carry no ``carry`` entry and fall back to that default.
+category stays on it while the supporter is carried) are measured the same way, per supporter
+and kind of child, since they differ (an apple rolls off a lifted plate, a bowl need not):
+each trial builds one setup of :data:`CARRY_SETUPS` (fruit, a bowl or a plate on a plate;
+cutlery, fruit or a bowl in a bowl; cutlery in a mug or cup; a cup on a saucer; the child
+drawn among the group's categories) at a seeded place and heading, lets it settle, checks in
+the physics labels that the child really rests stably on the supporter, and grasps the
+supporter (the perception-based grasp, the action carrying the child) into the target area.
+A group's rate = share of the successful lifts after which the child lies in the target area
+as well; it is written as ``carry_by_child`` for each category of the group, the supporter's
+``carry`` is its share pooled over its groups (used for children of other categories), and the
+default carry is the share pooled over everything.  Categories that support nothing in the
+scenes carry no ``carry`` entry and fall back to that default.  ``--carry-only FILE`` measures
+the carry rates alone and keeps the grasp rates of an earlier calibration's file.
 
 Writes ``grasp_success_rates.json`` in the planners' capability format with
 ``"provisional": false``, the number of trials and the seed (``--install`` also replaces the
@@ -35,13 +40,20 @@ from executive.plugins import Command
 
 __all__ = ["CalibrateGrasps", "CARRY_SETUPS", "carry_plan", "measure_carry", "measure_grasps", "write_rates_file"]
 
-# supporter -> (scene pattern, the categories it may use): the supporter with one typical child
+FRUIT = ("apple", "banana", "orange", "lemon", "pear")
+CUTLERY = ("spoon", "fork", "knife")
+
+# (supporter, kind of child) -> (scene pattern, the child categories it draws from)
 CARRY_SETUPS = {
-    "plate": ("fruit_on_plate", ("plate", "apple")),
-    "bowl": ("cutlery_in_container", ("bowl", "spoon")),
-    "mug": ("cutlery_in_container", ("mug", "spoon")),
-    "cup": ("cutlery_in_container", ("cup", "spoon")),
-    "saucer": ("cup_on_saucer", ("saucer", "cup")),
+    ("plate", "fruit"): ("fruit_on_plate", FRUIT),
+    ("plate", "bowl"): ("bowl_on_plate", ("bowl",)),
+    ("plate", "plate"): ("plate_stack", ("plate",)),
+    ("bowl", "cutlery"): ("cutlery_in_container", CUTLERY),
+    ("bowl", "fruit"): ("fruit_in_bowl", FRUIT),
+    ("bowl", "bowl"): ("nested_bowls", ("bowl",)),
+    ("mug", "cutlery"): ("cutlery_in_container", CUTLERY),
+    ("cup", "cutlery"): ("cutlery_in_container", CUTLERY),
+    ("saucer", "cup"): ("cup_on_saucer", ("cup",)),
 }
 
 
@@ -84,23 +96,25 @@ def measure_grasps(categories, trials: int, seed: int, image_size=(640, 480), pr
     return results
 
 
-def carry_plan(supporter: str, seed: int, x_range=(-0.15, 0.1), y_range=(-0.2, 0.2)):
-    """The supporter of :data:`CARRY_SETUPS` with its child at a seeded place and heading."""
+def carry_plan(supporter: str, kind: str, seed: int, x_range=(-0.15, 0.1), y_range=(-0.2, 0.2)):
+    """The setup ``(supporter, kind)`` of :data:`CARRY_SETUPS` at a seeded place and heading."""
     import numpy as np
 
     from .scene_sampler import pattern_plan
 
-    pattern, categories = CARRY_SETUPS[supporter]
+    pattern, children = CARRY_SETUPS[(supporter, kind)]
     rng = np.random.default_rng(seed)
     centre = (float(rng.uniform(*x_range)), float(rng.uniform(*y_range)))
-    plan = pattern_plan(pattern, rng, categories=categories, budget=2, centre=centre, yaw=float(rng.uniform(-np.pi, np.pi)))
+    plan = pattern_plan(pattern, rng, categories=(supporter, *children), budget=2, centre=centre,
+                        yaw=float(rng.uniform(-np.pi, np.pi)))
     if plan is None or plan.objects[0].model.category != supporter:
         raise ValueError(f"pattern {pattern} gave no {supporter} with a child")
     return plan
 
 
-def measure_carry(supporters, trials: int, seed: int, image_size=(640, 480), progress=sys.stderr) -> dict:
-    """Per supporter: trials, lifts (the supporter left the table), stays (its child came along) and outcomes."""
+def measure_carry(setups, trials: int, seed: int, image_size=(640, 480), progress=sys.stderr) -> dict:
+    """Per supporter: trials, lifts (the supporter left the table), stays (its child came along),
+    outcomes, and the same per kind of child (``kinds``: ``{kind: {..., "children": categories}}``)."""
     from executive.messages import GraspAction, SceneSpec
 
     from .robot_plugin import SapienUR5eRobot
@@ -109,15 +123,15 @@ def measure_carry(supporters, trials: int, seed: int, image_size=(640, 480), pro
     results: dict = {}
     started = time.monotonic()
     try:
-        for s_index, supporter in enumerate(supporters):
-            entry = {"trials": 0, "lifts": 0, "stays": 0, "outcomes": {}}
+        for s_index, (supporter, kind) in enumerate(setups):
+            entry = {"trials": 0, "lifts": 0, "stays": 0, "outcomes": {}, "children": list(CARRY_SETUPS[(supporter, kind)][1])}
 
             def count(outcome: str) -> None:
                 entry["outcomes"][outcome] = entry["outcomes"].get(outcome, 0) + 1
 
             for trial in range(trials):
                 trial_seed = seed * 100_000 + 50_000 + s_index * 1000 + trial
-                robot.reset(SceneSpec(seed=trial_seed, options={"plan": carry_plan(supporter, trial_seed)}))
+                robot.reset(SceneSpec(seed=trial_seed, options={"plan": carry_plan(supporter, kind, trial_seed)}))
                 robot.observe()
                 truth = robot.ground_truth()
                 entry["trials"] += 1
@@ -137,10 +151,15 @@ def measure_carry(supporters, trials: int, seed: int, image_size=(640, 480), pro
                     count("the child stayed on")
                 else:
                     count("the child fell off")
-            results[supporter] = entry
+            pooled = results.setdefault(supporter, {"trials": 0, "lifts": 0, "stays": 0, "outcomes": {}, "kinds": {}})
+            pooled["kinds"][kind] = entry
+            for key in ("trials", "lifts", "stays"):
+                pooled[key] += entry[key]
+            for outcome, n in entry["outcomes"].items():
+                pooled["outcomes"][outcome] = pooled["outcomes"].get(outcome, 0) + n
             if progress is not None:
-                print(f"[{time.monotonic() - started:7.1f} s] carry on {supporter}: {entry['stays']}/{entry['lifts']} lifts "
-                      f"({entry['trials']} trials)", file=progress, flush=True)
+                print(f"[{time.monotonic() - started:7.1f} s] carry of {kind} on {supporter}: {entry['stays']}/{entry['lifts']} "
+                      f"lifts ({entry['trials']} trials)", file=progress, flush=True)
     finally:
         robot.close()
     return results
@@ -164,6 +183,15 @@ def write_rates_file(path: Path, results: dict, trials: int, seed: int, wall_s: 
         lifted = max(entry["lifts"], 1)
         row["carry"] = round(max(entry["stays"] / lifted, 0.5 / lifted), 4) if entry["lifts"] else default_carry
         row.update(carry_trials=entry["trials"], carry_lifts=entry["lifts"], carry_stays=entry["stays"])
+        by_child = {}
+        for kind, part in entry.get("kinds", {}).items():
+            if not part["lifts"]:
+                continue  # no lift of this kind: the supporter's pooled share stands in
+            rate = round(max(part["stays"] / part["lifts"], 0.5 / part["lifts"]), 4)
+            for child in part["children"]:
+                by_child[child] = {"carry": rate, "kind": kind, "lifts": part["lifts"], "stays": part["stays"]}
+        if by_child:
+            row["carry_by_child"] = by_child
     total = sum(e["trials"] for e in results.values())
     hits = sum(e["successes"] for e in results.values())
     data = {
@@ -181,6 +209,8 @@ def write_rates_file(path: Path, results: dict, trials: int, seed: int, wall_s: 
             "carry": ("probability that an object stably supported by one of this category stays on it while carried: "
                       "carry_stays / carry_lifts (successful lifts of the supporter with a child on it; at least "
                       "0.5 / carry_lifts; the default's pooled share where no lift succeeded)"),
+            "carry_by_child": ("the same per category of the carried object, measured per kind of child (fruit, "
+                               "cutlery, a bowl, a plate, a cup); other children use 'carry'"),
         },
         "default": {"grasp": round(hits / total, 4) if total else 0.85, "carry": default_carry,
                     "carry_lifts": lifts, "carry_stays": stays},
@@ -215,12 +245,28 @@ def _plot(path: Path, results: dict, trials: int) -> None:
 def _carry_table(carry: dict, data: dict) -> str:
     if not carry:
         return ""
-    rows = [f"| {name} | {CARRY_SETUPS[name][1][1]} | {e['stays']}/{e['lifts']} | {data['categories'][name]['carry']:.2f} | "
-            f"{e['trials']} | {'; '.join(f'{k} x{v}' for k, v in e['outcomes'].items()) or '-'} |" for name, e in carry.items()]
-    return ("\n## Carry rates\n\nThe supporter grasped with a typical child on it; carry = share of the successful lifts "
-            f"after which the child arrived too (default, pooled: {data['default']['carry']:.2f}).\n\n"
+    rows = []
+    for name, pooled in carry.items():
+        for kind, e in pooled.get("kinds", {name: pooled}).items():
+            rate = f"{e['stays'] / e['lifts']:.2f}" if e["lifts"] else "-"
+            rows.append(f"| {name} | {kind} | {e['stays']}/{e['lifts']} | {rate} | {e['trials']} | "
+                        f"{'; '.join(f'{k} x{v}' for k, v in e['outcomes'].items()) or '-'} |")
+        rows.append(f"| {name} | **pooled** | {pooled['stays']}/{pooled['lifts']} | {data['categories'][name]['carry']:.2f} | "
+                    f"{pooled['trials']} | |")
+    return ("\n## Carry rates\n\nThe supporter grasped with a child on it; carry = share of the successful lifts "
+            f"after which the child arrived too (default, pooled over everything: {data['default']['carry']:.2f}).\n\n"
             "| supporter | child | child stayed / lifts | carry | trials | outcomes |\n|---|---|---|---|---|---|\n"
             + "\n".join(rows) + "\n")
+
+
+def _earlier_grasps(path: Path, categories) -> dict:
+    """The grasp results of an earlier calibration's rates file (``--carry-only``)."""
+    data = json.loads(Path(path).read_text())
+    out = {}
+    for name, entry in data["categories"].items():
+        if name in categories and "trials" in entry and "successes" in entry:
+            out[name] = {"trials": entry["trials"], "successes": entry["successes"], "durations_s": [], "failures": {}}
+    return out
 
 
 class CalibrateGrasps(Command):
@@ -233,7 +279,9 @@ class CalibrateGrasps(Command):
         parser.add_argument("--image-size", default="640x480", help="camera image WxH (default: 640x480)")
         parser.add_argument("--out", type=Path, default=Path("out/calibration"), help="output directory")
         parser.add_argument("--carry-trials", type=int, default=10,
-                            help="lifts of each supporting category with a child on it (default: 10; 0 skips)")
+                            help="lifts of each supporter with each kind of child on it (default: 10; 0 skips)")
+        parser.add_argument("--carry-only", type=Path, metavar="RATES_FILE", default=None,
+                            help="measure the carry rates only; the grasp rates come from this earlier calibration's file")
         parser.add_argument("--install", action="store_true",
                             help="also replace the planners' packaged grasp_success_rates.json")
 
@@ -248,9 +296,21 @@ class CalibrateGrasps(Command):
             return 2
         width, _, height = args.image_size.partition("x")
         started = time.monotonic()
-        results = measure_grasps(categories, args.trials, args.seed, (int(width), int(height)))
-        supporters = [c for c in CARRY_SETUPS if c in categories]
-        carry = measure_carry(supporters, args.carry_trials, args.seed, (int(width), int(height))) if args.carry_trials > 0 else {}
+        if args.carry_only is not None:
+            try:
+                results = _earlier_grasps(args.carry_only, categories)
+            except (OSError, ValueError, KeyError) as exc:
+                print(f"error: cannot read grasp rates from {args.carry_only}: {exc}", file=sys.stderr)
+                return 2
+            if not results or args.carry_trials < 1:
+                print(f"error: {args.carry_only} holds no measured grasp rates" if not results else
+                      "error: --carry-only needs --carry-trials >= 1", file=sys.stderr)
+                return 2
+            args.trials = max(e["trials"] for e in results.values())
+        else:
+            results = measure_grasps(categories, args.trials, args.seed, (int(width), int(height)))
+        setups = [pair for pair in CARRY_SETUPS if pair[0] in categories]
+        carry = measure_carry(setups, args.carry_trials, args.seed, (int(width), int(height))) if args.carry_trials > 0 else {}
         wall = time.monotonic() - started
         args.out.mkdir(parents=True, exist_ok=True)
         data = write_rates_file(args.out / "grasp_success_rates.json", results, args.trials, args.seed, wall, carry,
