@@ -157,7 +157,8 @@ def test_pomdp_options_and_capability_files(tmp_path):
     assert rates["provisional"] is False
     assert all(entry["trials"] > 0 for entry in rates["categories"].values())
     assert json.loads((EXAMPLES.parent / "category_recall.json").read_text())["provisional"] is True
-    rates["categories"]["plate"]["carry"] = 1.0
+    rates["categories"]["plate"]["carry"] = 1.0  # a plate that keeps whatever lies on it
+    rates["categories"]["plate"].pop("carry_by_child", None)
     path = tmp_path / "rates.json"
     path.write_text(json.dumps(rates))
     planner = HsrnPomdpPlanner(success_rates_file=str(path))
