@@ -42,9 +42,13 @@ def test_targets_by_name_are_followed_across_renumbered_frames(tracker):
     assert tracker(scene((5, "apple", 201), (6, "bowl", 104), (7, "plate", 0)))[:2] == (Status.SUCCESS, [5, 6])
 
 
-def test_a_pushed_target_is_found_far_from_its_old_box(tracker):
+def test_a_pushed_target_is_found_beyond_its_old_box_but_not_across_the_table(tracker):
     tracker(scene((0, "bowl", 100), (1, "apple", 200)))
-    assert tracker(scene((3, "bowl", 400), (4, "apple", 200)))[:2] == (Status.SUCCESS, [3, 4])
+    # pushed by two box diagonals: still the same bowl
+    assert tracker(scene((3, "bowl", 155), (4, "apple", 200)))[:2] == (Status.SUCCESS, [3, 4])
+    # the bowl left (carried off with another object); a bowl ten diagonals away is another one
+    status, ids, _ = tracker(scene((5, "bowl", 450), (6, "apple", 200)))
+    assert status is Status.SUCCESS and ids == [6]
 
 
 def test_fetched_targets_leave_the_list_and_the_task_ends(tracker):

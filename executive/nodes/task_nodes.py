@@ -53,13 +53,16 @@ def _diagonal(bbox: Any) -> float:
     return math.hypot(bbox[2] - bbox[0], bbox[3] - bbox[1])
 
 
-def match_targets(memory: list[dict], scene: SceneGraph, max_shift: float = 0.75) -> list[int | None]:
+def match_targets(memory: list[dict], scene: SceneGraph, max_shift: float = 0.75,
+                  max_push: float = 3.0) -> list[int | None]:
     """Find remembered targets in a new scene; returns the matched object id per target (or None).
 
     First pass: same category, box centre moved by at most ``max_shift`` of the target's box
     diagonal, closest pairs first.  Second pass: a target still unmatched takes the nearest
-    unclaimed object of its category however far it moved (a failed grasp can push a target
-    out of its old box).  Each object matches at most one target.
+    unclaimed object of its category within ``max_push`` diagonals (a failed grasp can push a
+    target out of its old box, not across the table: a target that left with another object
+    must not turn into some other object of its category far away).  Each object matches at
+    most one target.
     """
     found: list[int | None] = [None] * len(memory)
     taken: set[int] = set()
@@ -70,7 +73,7 @@ def match_targets(memory: list[dict], scene: SceneGraph, max_shift: float = 0.75
         (tx, ty), (ox, oy) = _centre(target["bbox"]), _centre(obj.bbox)
         return math.hypot(tx - ox, ty - oy) / max(_diagonal(target["bbox"]), 1.0)
 
-    for limit in (max_shift, math.inf):
+    for limit in (max_shift, max_push):
         candidates = sorted(
             (distance(target, obj), t_index, obj.id)
             for t_index, target in enumerate(memory) if found[t_index] is None
