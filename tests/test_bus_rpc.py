@@ -129,11 +129,13 @@ def test_service_in_process_unencodable_reply_and_close(bus):
     session, _ = bus
     namespace = unique_namespace()
     gate = threading.Event()
+    started = threading.Event()
 
     def handler(request):
         if request == "bad":
             return object()  # cannot go on the wire
         if request == "block":
+            started.set()
             gate.wait(5)
         return {"got": request}
 
@@ -148,7 +150,8 @@ def test_service_in_process_unencodable_reply_and_close(bus):
         queued = client.call_async(key, "queued", timeout_s=10, alive_key=None)
         closer = threading.Thread(target=service.close)
         deadline = time.monotonic() + 5
-        while service.backlog < 1 and time.monotonic() < deadline:  # "block" running, "queued" waiting
+        # "block" running (not merely queued: a queued one would rightly get ServiceClosed), "queued" waiting
+        while (not started.is_set() or service.backlog < 1) and time.monotonic() < deadline:
             time.sleep(0.005)
         closer.start()
         while not service.closing and time.monotonic() < deadline:
