@@ -120,6 +120,9 @@ def test_calibration_file_has_measured_carry_rates_and_no_hand_chosen_value(tmp_
     assert capabilities.carry("plate", "bowl") == 1.0 and capabilities.carry("plate", "apple") == 0.125
     assert capabilities.carry("plate", "mug") == 0.5 and capabilities.carry("apple") == 0.5
     assert capabilities.grasp("plate") == 0.75
+    from plugins.robots.sapien_ur5e import calibration, tableware
+
+    assert calibration.CUTLERY == tableware.CUTLERY and set(calibration.FRUIT) <= set(tableware.FRUIT)
     for (supporter, kind), (_, children) in CARRY_SETUPS.items():
         plan = carry_plan(supporter, kind, 7)
         assert plan.objects[0].model.category == supporter and plan.objects[1].model.category in children

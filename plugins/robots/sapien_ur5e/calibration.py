@@ -40,6 +40,8 @@ from executive.plugins import Command
 
 __all__ = ["CalibrateGrasps", "CARRY_SETUPS", "carry_plan", "measure_carry", "measure_grasps", "write_rates_file"]
 
+# tableware's round fruit and cutlery, spelled out: every `executive` start loads this command
+# module, and tableware would pull in scipy (a test checks the two agree)
 FRUIT = ("apple", "banana", "orange", "lemon", "pear")
 CUTLERY = ("spoon", "fork", "knife")
 

@@ -35,6 +35,7 @@ from typing import Sequence
 import numpy as np
 
 from .rotations import matrix_to_quat, quat_to_matrix
+from .tableware import CUTLERY, MAX_OBJECT_HEIGHT
 
 __all__ = [
     "GraspPose",
@@ -67,7 +68,6 @@ RIM_OPENING = 0.06
 # a top-rim pinch (nothing to carry): fingertips this far under the measured top, less than the
 # 6 mm a nested plate sits above the one under it plus its rim, so only the top plate is held
 RIM_TOP_FINGERTIPS = 0.005
-MAX_OBJECT_HEIGHT = 0.25  # the tallest stack on a dining table; anything higher is the robot itself
 STACKED_FLOOR = 0.011  # a plate floor this high above the table lies on another plate
 RIM_TOP_LAYER = 0.004  # points this far under the top belong to the top plate's rim
 TOP_CAP = 0.008  # points this far under a fruit's top make its cap, straight above its middle
@@ -75,7 +75,6 @@ FINGER_WIDTH = 0.024  # pad and finger, outward from the pad's gripping face
 FINGER_HALF_DEPTH = 0.015  # half the fingers' extent across the closing direction, plus room
 SURROUNDINGS_CLEARANCE = 0.004  # fingertips stay this far above what stands around the object
 SURROUNDINGS_MAX_FINGERTIPS = 0.02  # but no higher than this under the object's top
-CUTLERY = ("spoon", "fork", "knife")
 CUTLERY_LAYER = 0.02  # points this far below the top still belong to a lying utensil
 CUTLERY_FINGERTIP_DEPTH = 0.008  # fingertips this far below a utensil's top  # rim grasps: the pads straddle the rim this far in from the plate's edge
 

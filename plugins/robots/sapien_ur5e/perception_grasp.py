@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .tableware import CATEGORIES, CUTLERY
+from .tableware import CATEGORIES, CUTLERY, MAX_OBJECT_HEIGHT
 
 __all__ = ["GraspCandidate", "GraspError", "object_points", "grasp_candidates", "refine_box", "SIDE_GRASP", "RIM_GRASP"]
 
@@ -32,7 +32,6 @@ RIM_GRASP = ("bowl", "plate", "saucer")
 PAD_HALF_LENGTH = 0.025  # the pads reach this far past the TCP along the approach axis
 MAX_STROKE = 0.140
 MIN_POINTS = 20
-MAX_OBJECT_HEIGHT = 0.25  # the tallest stack on a dining table; anything higher is the robot itself
 # fingertips half a millimetre into the support under a utensil: pads that stop above the table
 # ride up over a 4 mm handle's edge and close on nothing (calibration: 0/20 at +6 mm, ~9/10 here)
 CUTLERY_FINGERTIP_CLEARANCE = -0.0005

@@ -109,9 +109,9 @@ def _varied(candidate, category: str, attempt: int):
     if not variations or attempt <= 0:
         return candidate
     yaw_deg, dz, shift = variations[attempt % len(variations)]
-    yaw = math.radians(yaw_deg)
-    turn = np.array([[math.cos(yaw), -math.sin(yaw), 0.0], [math.sin(yaw), math.cos(yaw), 0.0], [0.0, 0.0, 1.0]])
-    rotation = turn @ candidate.rotation
+    from .rotations import yaw_matrix
+
+    rotation = yaw_matrix(math.radians(yaw_deg)) @ candidate.rotation
     position = candidate.position + shift * rotation[:, 0] + np.array([0.0, 0.0, dz])
     if candidate.kind in ("top_down", "rim"):
         # never lower than the table allows: the fingertips stay at most a millimetre into it
@@ -471,21 +471,25 @@ class SapienUR5eRobot(RobotPlugin):
             return self._fail(started, reason, detail, names)
         return GraspResult(success=True, duration_s=round(self._sim_time - started, 3), moved=names), detail
 
-    def _failed_attempts(self, action: GraspAction) -> int:
-        """How many grasps of this object (same category, box about where it was) failed since the reset."""
-        centre = np.array([(action.bbox[0] + action.bbox[2]) / 2, (action.bbox[1] + action.bbox[3]) / 2])
+    @staticmethod
+    def _box_centre(bbox) -> np.ndarray:
+        return np.array([(bbox[0] + bbox[2]) / 2, (bbox[1] + bbox[3]) / 2])
+
+    def _same_object(self, failure: dict, action: GraspAction) -> bool:
+        """A remembered failed grasp was of this object: same category, box about where it was."""
         diagonal = max(math.hypot(action.bbox[2] - action.bbox[0], action.bbox[3] - action.bbox[1]), 1.0)
-        return sum(1 for f in self._failed if f["category"] == action.category
-                   and np.linalg.norm(f["centre"] - centre) <= SAME_OBJECT_SHIFT * diagonal)
+        return (failure["category"] == action.category
+                and np.linalg.norm(failure["centre"] - self._box_centre(action.bbox)) <= SAME_OBJECT_SHIFT * diagonal)
+
+    def _failed_attempts(self, action: GraspAction) -> int:
+        """How many grasps of this object failed since the reset."""
+        return sum(1 for f in self._failed if self._same_object(f, action))
 
     def _remember(self, action: GraspAction, success: bool) -> None:
-        centre = np.array([(action.bbox[0] + action.bbox[2]) / 2, (action.bbox[1] + action.bbox[3]) / 2])
         if success:
-            diagonal = max(math.hypot(action.bbox[2] - action.bbox[0], action.bbox[3] - action.bbox[1]), 1.0)
-            self._failed = [f for f in self._failed if not (f["category"] == action.category and
-                            np.linalg.norm(f["centre"] - centre) <= SAME_OBJECT_SHIFT * diagonal)]
+            self._failed = [f for f in self._failed if not self._same_object(f, action)]
         else:
-            self._failed.append({"category": action.category, "centre": centre})
+            self._failed.append({"category": action.category, "centre": self._box_centre(action.bbox)})
 
     def _grasp_candidates(self, action: GraspAction, observation: Observation) -> list[list]:
         """Groups of grasp candidates from the action's box and the observation's depth, preferred first.
@@ -599,7 +603,7 @@ class SapienUR5eRobot(RobotPlugin):
 
     def _carry_and_release(self, candidate, area_xy, detail: dict) -> None:
         from .motion import hold
-        from .rotations import matrix_to_quat, quat_to_matrix
+        from .rotations import matrix_to_quat, quat_to_matrix, yaw_matrix
 
         agent = self.env.agent
         planner = self._motion_planner()
@@ -613,8 +617,7 @@ class SapienUR5eRobot(RobotPlugin):
         for height in (CARRY_HEIGHT, CARRY_HEIGHT + 0.1):
             for extra in (0.0, 0.5, -0.5, 1.0, -1.0, 1.57, -1.57):
                 yaw = yaw0 + extra
-                turn = np.array([[math.cos(yaw), -math.sin(yaw), 0.0], [math.sin(yaw), math.cos(yaw), 0.0], [0.0, 0.0, 1.0]])
-                place = (np.array([area_xy[0], area_xy[1], height]), matrix_to_quat(turn @ quat_to_matrix(q_now)))
+                place = (np.array([area_xy[0], area_xy[1], height]), matrix_to_quat(yaw_matrix(yaw) @ quat_to_matrix(q_now)))
                 goal = planner.ik(place, seed=agent.arm_qpos())
                 if goal is not None:
                     break

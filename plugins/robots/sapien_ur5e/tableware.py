@@ -29,6 +29,7 @@ __all__ = [
     "CONTAINERS",
     "CUTLERY",
     "FRUIT",
+    "MAX_OBJECT_HEIGHT",
     "ObjectModel",
     "make_object",
     "build_actor",
@@ -42,6 +43,7 @@ CATEGORIES = (
 CONTAINERS = ("plate", "bowl", "mug", "cup", "saucer", "glass")
 CUTLERY = ("spoon", "fork", "knife")
 FRUIT = ("apple", "banana", "orange", "lemon", "pear", "bread")
+MAX_OBJECT_HEIGHT = 0.25  # m: the tallest stack on a dining table; anything higher is the robot itself
 
 # kg/m^3; ceramic shells, stainless steel, fruit flesh
 _CERAMIC = 2300.0
