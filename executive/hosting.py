@@ -151,16 +151,16 @@ class PluginCalls(PeerCalls):
         return [k for k in kinds if not watcher.is_alive(self.alive_key(k))]
 
 
-def _executive_config(bus_args: argparse.Namespace | None, embedded_endpoint: str, private: bool) -> zenoh.Config:
+def _executive_config(bus_args: argparse.Namespace | None, embedded_endpoint: str, remote: bool) -> zenoh.Config:
     """The executive's own session: what the user asked for, plus the embedded plugins' endpoint.
 
-    ``private`` (every plugin embedded, no bus option given): the session talks to the embedded
-    plugins only and joins no rendezvous, so two runs on one machine never reach each other's
-    plugins (their keys are the same in the default namespace).
+    With every plugin embedded (not ``remote``) and no bus option given, the session talks to
+    the embedded plugins only and joins no rendezvous, so two runs on one machine never reach
+    each other's plugins (their keys are the same in the default namespace).
     """
-    if private:
-        return build_config(listen=[], connect=[embedded_endpoint])
     options = bus_options_from_args(bus_args) if bus_args is not None else {"listen": None, "connect": None, "config_file": None}
+    if not remote and not any(options.values()):
+        return build_config(listen=[], connect=[embedded_endpoint])
     config = build_config(**options)
     connect = json.loads(config.get_json("connect/endpoints")) or []
     if isinstance(connect, dict):  # zenoh also accepts per-mode endpoint maps
@@ -204,9 +204,7 @@ class PluginSet:
         plugins: list[Plugin] = []
         hosts: list[PluginHost] = []
         try:
-            asked = bus_options_from_args(bus_args) if bus_args is not None else {}
-            private = not (remote & set(names)) and not any(asked.get(k) for k in ("listen", "connect", "config_file"))
-            executive_session = zenoh.open(_executive_config(bus_args, endpoint, private))
+            executive_session = zenoh.open(_executive_config(bus_args, endpoint, bool(remote & set(names))))
             sessions.append(executive_session)
             calls = PluginCalls(Client(executive_session), names, namespace, prefix)
             peer_calls = PluginCalls(Client(plugin_session), names, namespace, prefix)

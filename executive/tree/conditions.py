@@ -47,13 +47,6 @@ class ConditionScripts:
     def __bool__(self) -> bool:
         return bool(self.scripts)
 
-    def reads(self) -> tuple[str, ...]:
-        """Keys the scripts read before writing them: pre-conditions' and post-conditions' alike."""
-        out: list[str] = []
-        for script in self.scripts.values():
-            out.extend(k for k in script.external_reads if k not in out)
-        return tuple(out)
-
     def writes(self) -> tuple[str, ...]:
         out: set[str] = set()
         for script in self.scripts.values():

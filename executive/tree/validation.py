@@ -248,10 +248,7 @@ class _Validator:
                     self.errors.append(_error(element, name, f"input port '{port}' reads blackboard key "
                                                              f"'{binding.key}' before anything writes it", "unset-key"))
             reads, writes = manifest.node_class.blackboard_access(resolved.literals)
-            for key in reads:
-                if not self._is_written(scope, key):
-                    self.errors.append(_error(element, name, f"script reads blackboard key '{key}' before "
-                                                             "anything writes it", "unset-key"))
+            self._require_written(element, name, scope, reads, "script")
             for key in writes:
                 self._mark(scope, key)
             self._check_reads(element, name, scope, resolved.conditions, pre=True)
@@ -268,16 +265,20 @@ class _Validator:
             for key in resolved.conditions.writes():
                 self._mark(scope, key)
 
+    def _require_written(self, element: XmlElement, name: str, scope: Blackboard, keys: Iterable[str],
+                         reader: str) -> None:
+        """Report each of ``keys`` that ``reader`` reads before anything writes it."""
+        for key in keys:
+            if not self._is_written(scope, key):
+                self.errors.append(_error(element, name, f"{reader} reads blackboard key '{key}' before "
+                                                         "anything writes it", "unset-key"))
+
     def _check_reads(self, element: XmlElement, name: str, scope: Blackboard, conditions: ConditionScripts,
                      pre: bool) -> None:
         """Keys a pre-condition (before the node) or post-condition (after it) reads unwritten."""
         for attr, script in conditions.scripts.items():
-            if (attr in PRE_CONDITIONS) != pre:
-                continue
-            for key in script.external_reads:
-                if not self._is_written(scope, key):
-                    self.errors.append(_error(element, name, f"{attr} reads blackboard key '{key}' before "
-                                                             "anything writes it", "unset-key"))
+            if (attr in PRE_CONDITIONS) == pre:
+                self._require_written(element, name, scope, script.external_reads, attr)
 
     def _walk_subtree(self, resolved: ResolvedNode, scope: Blackboard, stack: list[str], check: bool) -> None:
         subtree_id = resolved.subtree_id
