@@ -210,7 +210,7 @@ def classify_misses(scenes: int = 150, seed: int = 0, level: str = "moderate", p
             totals[task.kind + "_dev"] += is_dev
             if closed:
                 res = closed_loop(planner, truth, task.targets, lvl, np.random.default_rng([seed, k, task_index, 3]),
-                                  first_observation=observed)
+                                  first_observation=observed, first_chain=chain if given else None)
                 closed_counts[task.kind + "_aos"] += res.aos_ok
                 closed_counts[task.kind + "_task"] += res.task_ok
             if observed.pair_probs is not None and given and samples:

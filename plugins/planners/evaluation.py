@@ -191,7 +191,7 @@ def evaluate(
                         # the paper's protocol: re-observe and re-decide after every grasp
                         loop = closed_loop(planner, truth, task.targets, noise_level,
                                            np.random.default_rng([seed, scene_index, task_index, 3]),
-                                           first_observation=observed)
+                                           first_observation=observed, first_chain=chain if given else None)
                         whole, executed, first = loop.aos_ok, loop.executed, loop.first
                         valid, success = loop.valid and loop.complete, loop.task_ok
                     else:  # a fixed (true, observed) pair: one observation, the planned chain

@@ -71,13 +71,15 @@ def closed_loop(
     level: NoiseLevel | Observer,
     rng: np.random.Generator,
     first_observation: SceneGraph | None = None,
+    first_chain: Sequence[GraspStep] | None = None,
     max_steps: int | None = None,
     max_blind_looks: int = 3,
 ) -> Rollout:
     """Plan, execute the first step on ``truth``, observe the rest afresh, replan, until done.
 
     ``first_observation`` is the observation of the full scene (so that the first decision is
-    the one AR_f judges); later ones come from ``level`` (a noise level or a function
+    the one AR_f judges), ``first_chain`` the plan already made from it, if any; later ones come
+    from ``level`` (a noise level or a function
     ``(scene, rng) -> observation``).  A target the detector misses is not given to the planner
     (the user designates targets among detections); when no remaining target is seen the scene
     is looked at again, at most ``max_blind_looks`` times in a row, as the task trees do.
@@ -104,7 +106,10 @@ def closed_loop(
                 continue  # nothing of the task seen this time: look again
             break
         blind = 0
-        chain = planner.plan(observed, given).chain
+        if first_chain is not None and out.looks == 1:
+            chain = tuple(first_chain)  # the caller planned on this very observation already
+        else:
+            chain = planner.plan(observed, given).chain
         observed = None
         if not chain:
             break
