@@ -53,6 +53,21 @@ Ours (the paper leaves these open):
   91.0 / 71.5 / 39.0.  Under the calibrated noise the modal sampled AOS is itself the
   principle's in only 178 / 199 ST, 157 / 200 MT and 55 / 100 TC tasks: the errors are
   confident (hard images, mislocalised objects), so no choice from the belief recovers them.
+- Memoryless (the planner contract: no state between calls): each call's belief is built from
+  that observation alone; paper eq. 5 tracks it across steps, which needs state and object
+  identity across frames.  This is why hsrn_pomdp trails hsrn_greedy on table clearing at
+  ``moderate``, seed 0 (AR_w excluding deviation tasks 93.00 vs 95.00; the gap is two tasks). In both,
+  the last two objects of a stack with a true stable edge (cup -> spoon, plate -> bowl) are
+  re-observed as ambiguous (P(np) 0.58 / 0.67, the rest weak), after every earlier look said
+  ~1.0. The -20 accident on the weak share puts the carry threshold near P(np) 0.65 (cup ->
+  spoon; about 0.40 without the accident term), so the planner grasps the child apart, while
+  hsrn_greedy's argmax carries it. The look-ahead values are correct for that belief (checked by hand).
+  Over seeds 0 / 1 / 2 the two tie on those tasks (310 / 325 each: 93.00 / 95.93 / 97.06 vs
+  95.00 / 96.75 / 94.12). An analysis-only prototype that Bayes-fused each pair's evidence over
+  the closed loop's looks (the noise model's prior; looks independent, as the noise model
+  draws them) gave 98.00 / 96.75 / 99.02. It is not used: a real camera re-imaging an
+  unchanged pair from the same pose does not give independent errors, so the fusion would be
+  overconfident outside the simulation.
 """
 
 from __future__ import annotations
