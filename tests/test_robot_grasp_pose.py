@@ -103,6 +103,19 @@ def test_bowl_is_taken_from_the_side_with_the_gripper_horizontal():
     assert grasp.lift_position[2] > grasp.position[2] + 0.1
 
 
+def test_side_approach_to_a_nested_bowl_is_reported_blocked_by_the_outer_bowl():
+    """The fingers of a horizontal approach to the inner bowl would run into the outer bowl's wall."""
+    pose = camera_pose()
+    centre = (0.05, 0.05)
+    outer = bowl_points(centre=centre, rim=0.085, foot=0.045, height=0.07)
+    inner = bowl_points(centre=centre, rim=0.062, foot=0.03, height=0.055) + np.array([0.0, 0.0, 0.012])
+    depth, _ = render(np.concatenate([outer, inner]), pose)
+    _, inner_box = render(inner, pose)
+    assert not grasp_from_depth(depth, K, pose, inner_box, "bowl").path_clear
+    alone, alone_box = render(bowl_points(centre=centre), pose)
+    assert grasp_from_depth(alone, K, pose, alone_box, "bowl").path_clear
+
+
 def test_wide_bowl_is_reported_as_not_fitting():
     pose = camera_pose()
     depth, bbox = render(bowl_points(rim=0.09, foot=0.07, height=0.06), pose)

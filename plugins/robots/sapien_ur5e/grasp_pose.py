@@ -28,6 +28,7 @@ opening.  ``fits`` is False when the object is wider than the jaws can open.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Sequence
@@ -62,6 +63,8 @@ FINGERTIP_BELOW_TCP = 0.025  # half the pad length: the fingertips reach this fa
 TABLE_CLEARANCE = 0.006  # fingertips stay this far above the table
 SIDE_BODY_CLEARANCE = 0.045  # side grasps: the gripper housing reaches 35 mm below the TCP, plus room
 PREGRASP_DISTANCE = 0.12
+SIDE_FINGER_HALF_HEIGHT = 0.015  # side grasps: the fingers reach this far below the TCP (pad width and room)
+SIDE_PATH_MIN_POINTS = 15  # this many depth points in the fingers' corridor block a side approach
 LIFT_HEIGHT = 0.15
 RIM_INSET = 0.012
 RIM_OPENING = 0.06
@@ -106,6 +109,9 @@ class GraspPose:
     object_width: float  # measured width between the jaws' closing faces
     fits: bool  # the object fits between the open jaws
     measure: ObjectMeasure
+    # side grasps: nothing stands in the fingers' way from the pre-grasp to the grasp (the outer
+    # bowl around a nested one, a mug beside it); False means the wall would be hit or taken too
+    path_clear: bool = True
 
     @property
     def pose(self) -> tuple[np.ndarray, np.ndarray]:
@@ -242,7 +248,9 @@ def grasp_from_depth(depth_mm: np.ndarray, intrinsics: np.ndarray, camera_pose: 
     low_tcp = table_height + TABLE_CLEARANCE + FINGERTIP_BELOW_TCP
     height = measure.top - table_height
     if approach == "side":
-        return _side_grasp(measure, radial, table_height, max_opening)
+        grasp = _side_grasp(measure, radial, table_height, max_opening)
+        clear = _side_path_clear(depth_mm, intrinsics, camera_pose, grasp, radial, table_height)
+        return grasp if clear else dataclasses.replace(grasp, path_clear=False)
     if approach == "rim":
         radius = max(measure.length, measure.width) / 2
         to_robot = -radial
@@ -331,6 +339,31 @@ def _above_surroundings(depth_mm, intrinsics, camera_pose, bbox, measure: Object
         return z
     fingertips = min(obstacle + SURROUNDINGS_CLEARANCE, measure.top - SURROUNDINGS_MAX_FINGERTIPS)
     return max(z, fingertips + FINGERTIP_BELOW_TCP)
+
+
+def _side_path_clear(depth_mm, intrinsics, camera_pose, grasp: GraspPose, radial: np.ndarray,
+                     table_height: float) -> bool:
+    """Whether the fingers of a side grasp sweep free space from the pre-grasp to the grasp.
+
+    The fingers travel along the approach beside the object, at the jaws' opening on either
+    side of the TCP and at the TCP's height.  A surface in that corridor higher than the fingers'
+    lower edge, outside the object's own width, is something else (the wall of the bowl a
+    nested bowl sits in): the horizontal approach would push it or take it along.
+    """
+    points = backproject_box(np.asarray(depth_mm), np.asarray(intrinsics, dtype=np.float64), camera_pose,
+                             (0, 0, depth_mm.shape[1], depth_mm.shape[0]))
+    points = points[points[:, 2] < table_height + MAX_OBJECT_HEIGHT]
+    rel = points[:, :2] - grasp.position[:2]
+    tangent = np.array([-radial[1], radial[0]])
+    along = rel @ radial
+    across = np.abs(rel @ tangent)
+    corridor = ((along > -PREGRASP_DISTANCE - FINGERTIP_BELOW_TCP) & (along < FINGERTIP_BELOW_TCP)
+                & (across > max(grasp.opening / 2, grasp.object_width / 2 + 0.004))
+                & (across < grasp.opening / 2 + FINGER_WIDTH))
+    # within the fingers' height, with room above: the object's own wider rim stays higher
+    z = points[corridor, 2]
+    lower_edge, upper_edge = grasp.position[2] - SIDE_FINGER_HALF_HEIGHT, grasp.position[2] + 2 * SIDE_FINGER_HALF_HEIGHT
+    return int(np.sum((z > lower_edge) & (z < upper_edge))) < SIDE_PATH_MIN_POINTS
 
 
 def _side_grasp(measure: ObjectMeasure, radial: np.ndarray, table_height: float, max_opening: float) -> GraspPose:

@@ -497,8 +497,10 @@ class SapienUR5eRobot(RobotPlugin):
         The first group whose pre-grasp and grasp poses have IK solutions is used.  With
         ``grasp_planner=grasp_pose`` the world's grasp comes first and this plugin's own
         strategies follow as fallbacks: a rim pinch from above for a bowl, mug or cup too close
-        for a horizontal approach, the plugin's own grasp of the same kind for the rest, and for cutlery the plugin's own grasp leads, because its
-        fingertips go lower than a 4 mm fork (the world's stay 6 mm above the table).
+        for a horizontal approach, the plugin's own grasp of the same kind for the rest.  For
+        cutlery the plugin's own grasp leads, because its fingertips go lower than a 4 mm fork
+        (the world's stay 6 mm above the table), and so does the rim pinch when the side
+        approach's fingers would run into something (``GraspPose.path_clear``).
         """
         from .perception_grasp import SIDE_GRASP, GraspCandidate, GraspError, grasp_candidates, refine_box
         from .tableware import CATEGORIES, CUTLERY
@@ -521,6 +523,7 @@ class SapienUR5eRobot(RobotPlugin):
 
         groups: list[list] = []
         errors: list[str] = []
+        path_clear = True
         try:
             grasp = grasp_from_observation(observation, box, action.category, robot_base_xy=self._base_xy(),
                                            carry_stack=bool(action.carries))
@@ -531,6 +534,7 @@ class SapienUR5eRobot(RobotPlugin):
             groups.append([GraspCandidate(np.asarray(grasp.position, float), r, rotation[:, 2], float(grasp.opening),
                                           grasp.approach, float(grasp.measure.centre[2]), float(grasp.measure.top))
                            for r in (rotation, flipped)])
+            path_clear = grasp.path_clear
         except (GraspPoseError, GraspError, ValueError) as exc:
             errors.append(str(exc))
         fallbacks = []
@@ -546,7 +550,9 @@ class SapienUR5eRobot(RobotPlugin):
             except GraspError as exc:
                 errors.append(str(exc))
                 continue
-            if action.category in CUTLERY:
+            # cutlery: the plugin's grasp goes lower; a side approach whose fingers would hit what
+            # stands around (the bowl a nested bowl sits in) gives way to the rim pinch from above
+            if action.category in CUTLERY or (strategy == "rim" and not path_clear):
                 groups.insert(0, group)
             else:
                 groups.append(group)
