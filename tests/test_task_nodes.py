@@ -97,3 +97,86 @@ def test_target_spec_parsing():
     assert parse_target_spec("ALL") == "all"
     with pytest.raises(ValueError, match="no targets given"):
         parse_target_spec(" , ")
+
+
+# --- fetched targets that come back onto the table ------------------------------------------------
+
+def test_a_carried_target_that_fell_off_is_a_target_again(tracker):
+    # the apple (a target) lies on the plate (a target); the bowl is no target
+    assert tracker(scene((0, "plate", 100), (1, "apple", 105), (2, "bowl", 300)),
+                   targets="plate,apple")[:2] == (Status.SUCCESS, [0, 1])
+    # the plate was lifted with the apple, but the apple rolled off onto the table
+    assert tracker(scene((5, "bowl", 300), (6, "apple", 160)), targets="plate,apple",
+                   removed=[0, 1])[:2] == (Status.SUCCESS, [6])
+    assert tracker(scene((7, "bowl", 301), (8, "apple", 161)), targets="plate,apple")[:2] == (Status.SUCCESS, [8])
+    # fetched for good this time
+    assert tracker(scene((9, "bowl", 300)), targets="plate,apple", removed=[8])[:2] == (Status.SUCCESS, [])
+
+
+def test_a_non_target_of_the_category_that_stayed_is_not_taken_for_the_fallen_target(tracker):
+    # apple 1 on the plate is the target, apple 2 elsewhere is not
+    assert tracker(scene((0, "plate", 100), (1, "apple", 105), (2, "apple", 300)),
+                   targets="0,1")[:2] == (Status.SUCCESS, [0, 1])
+    # the plate left with its apple, which fell back far away: the apple that stayed is no target
+    assert tracker(scene((5, "apple", 302), (6, "apple", 450)), targets="0,1",
+                   removed=[0, 1])[:2] == (Status.SUCCESS, [6])
+
+
+def test_a_non_target_that_only_stayed_is_no_target(tracker):
+    tracker(scene((0, "plate", 100), (1, "apple", 105), (2, "apple", 300)), targets="0,1")
+    for frame in range(4):
+        assert tracker(scene((5, "apple", 300 + frame)), targets="0,1",
+                       removed=[0, 1] if frame == 0 else None)[:2] == (Status.SUCCESS, [])
+
+
+def test_a_non_target_missed_in_the_planned_scene_is_not_taken_for_the_fallen_target(tracker):
+    tracker(scene((0, "plate", 100), (1, "apple", 105), (2, "apple", 300)), targets="0,1")
+    # the detector missed the other apple in the frame the grasp was planned for
+    assert tracker(scene((3, "plate", 100), (4, "apple", 105)), targets="0,1")[:2] == (Status.SUCCESS, [3, 4])
+    # seen again after the grasp: it was on the table before; the apple far off is the one that fell
+    assert tracker(scene((5, "apple", 300), (6, "apple", 450)), targets="0,1",
+                   removed=[3, 4])[:2] == (Status.SUCCESS, [6])
+
+
+def test_a_misplaced_box_of_a_non_target_is_not_taken_for_the_fetched_target(tracker):
+    tracker(scene((0, "plate", 100), (1, "plate", 300), (2, "bowl", 400)), targets="0")
+    # the target plate was fetched; perception puts the other plate's box far from where it was
+    for frame in range(3):
+        assert tracker(scene((1, "plate", 520 + frame), (2, "bowl", 400)), targets="0",
+                       removed=[0] if frame == 0 else None)[:2] == (Status.SUCCESS, [])
+
+
+def test_of_several_fetched_targets_of_a_category_only_those_back_are_targets(tracker):
+    # a target bowl with two target apples in it, lifted in one go; one apple fell out
+    tracker(scene((0, "bowl", 100), (1, "apple", 102), (2, "apple", 108), (3, "plate", 300)))
+    assert tracker(scene((4, "plate", 300), (5, "apple", 60)), removed=[0, 1, 2])[:2] == (Status.SUCCESS, [5])
+    assert tracker(scene((6, "plate", 300)), removed=[5])[:2] == (Status.SUCCESS, [])
+    # the other apple and the bowl stay fetched
+    for x in (300, 302, 299):
+        assert tracker(scene((7, "plate", x)))[:2] == (Status.SUCCESS, [])
+
+
+def test_a_fetched_target_that_slipped_back_into_its_place_is_a_target_again(tracker):
+    tracker(scene((0, "bowl", 100), (1, "apple", 200)))
+    # reported as taken, yet the bowl is back where it was
+    assert tracker(scene((2, "bowl", 101), (3, "apple", 200)), removed=[0])[:2] == (Status.SUCCESS, [2, 3])
+
+
+def test_a_fallen_target_missed_in_the_first_frame_after_the_grasp_is_found_in_the_next(tracker):
+    tracker(scene((0, "plate", 100), (1, "apple", 105), (2, "bowl", 300)), targets="plate,apple,bowl")
+    assert tracker(scene((3, "bowl", 300)), targets="plate,apple,bowl", removed=[0, 1])[:2] == (Status.SUCCESS, [3])
+    assert tracker(scene((4, "bowl", 300), (5, "apple", 170)),
+                   targets="plate,apple,bowl")[:2] == (Status.SUCCESS, [4, 5])
+
+
+def test_all_targets_include_an_object_that_fell_back(tracker):
+    tracker(scene((0, "plate", 100), (1, "apple", 105), (2, "bowl", 300)), targets="all")
+    assert tracker(scene((3, "bowl", 300), (4, "apple", 170)), targets="all",
+                   removed=[0, 1])[:2] == (Status.SUCCESS, [3, 4])
+
+
+def test_a_target_memory_kept_as_a_list_is_still_read():
+    tree = load_tree(TRACK, executive_registry(), inputs={"scene": None, "targets": "bowl"})
+    tree.set("scene", scene((4, "bowl", 102)))
+    tree.set("memory", [{"category": "bowl", "bbox": [100, 10, 120, 30], "id": 0, "missing": 0}])
+    assert tree.tick() is Status.SUCCESS and tree.get("ids") == [4]

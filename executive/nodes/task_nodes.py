@@ -3,7 +3,9 @@
 Targets are given by the user once, as perception numbered the objects in the first scene, or
 by category name, or ``all``.  Perception numbers objects afresh in every frame, so
 :class:`UpdateTargets` remembers each target by category and box and finds it again in the next
-scene; a target that cannot be found any more has left the table.
+scene; a target that cannot be found any more has left the table.  It remembers the other
+objects on the table the same way, so that a fetched target that fell back onto the table (off
+the object it was carried on) is told from an object that was there all along.
 """
 
 from __future__ import annotations
@@ -53,8 +55,38 @@ def _diagonal(bbox: Any) -> float:
     return math.hypot(bbox[2] - bbox[0], bbox[3] - bbox[1])
 
 
-def match_targets(memory: list[dict], scene: SceneGraph, max_shift: float = 0.75,
-                  max_push: float = 3.0) -> list[int | None]:
+MAX_SHIFT = 0.75  # box diagonals an object's box centre may move between frames and stay the same object
+MAX_PUSH = 3.0  # box diagonals a target may be pushed (by a failed grasp) and still be found
+
+
+def _distance(entry: dict, obj) -> float:
+    """Centre distance of ``obj``'s box from a remembered ``entry``'s box, in the entry's box diagonals."""
+    if entry.get("bbox") is None or obj.bbox is None:
+        return 0.0
+    (tx, ty), (ox, oy) = _centre(entry["bbox"]), _centre(obj.bbox)
+    return math.hypot(tx - ox, ty - oy) / max(_diagonal(entry["bbox"]), 1.0)
+
+
+def _pair(entries: list[dict], objects, limits) -> list[int | None]:
+    """One-to-one: per entry the id of an object of its category, closest pairs first, pass per limit."""
+    found: list[int | None] = [None] * len(entries)
+    taken: set[int] = set()
+    for limit in limits:
+        candidates = sorted(
+            (_distance(entry, obj), index, obj.id)
+            for index, entry in enumerate(entries) if found[index] is None
+            for obj in objects if obj.category == entry["category"] and obj.id not in taken
+        )
+        for d, index, obj_id in candidates:
+            if d > limit or found[index] is not None or obj_id in taken:
+                continue
+            found[index] = obj_id
+            taken.add(obj_id)
+    return found
+
+
+def match_targets(memory: list[dict], scene: SceneGraph, max_shift: float = MAX_SHIFT,
+                  max_push: float = MAX_PUSH) -> list[int | None]:
     """Find remembered targets in a new scene; returns the matched object id per target (or None).
 
     First pass: same category, box centre moved by at most ``max_shift`` of the target's box
@@ -64,50 +96,77 @@ def match_targets(memory: list[dict], scene: SceneGraph, max_shift: float = 0.75
     must not turn into some other object of its category far away).  Each object matches at
     most one target.
     """
-    found: list[int | None] = [None] * len(memory)
-    taken: set[int] = set()
+    return _pair(memory, scene.objects, (max_shift, max_push))
 
-    def distance(target: dict, obj) -> float:
-        if target.get("bbox") is None or obj.bbox is None:
-            return 0.0
-        (tx, ty), (ox, oy) = _centre(target["bbox"]), _centre(obj.bbox)
-        return math.hypot(tx - ox, ty - oy) / max(_diagonal(target["bbox"]), 1.0)
 
-    for limit in (max_shift, max_push):
-        candidates = sorted(
-            (distance(target, obj), t_index, obj.id)
-            for t_index, target in enumerate(memory) if found[t_index] is None
-            for obj in scene.objects if obj.category == target["category"] and obj.id not in taken
-        )
-        for d, t_index, obj_id in candidates:
-            if d > limit or found[t_index] is not None or obj_id in taken:
-                continue
-            found[t_index] = obj_id
-            taken.add(obj_id)
+def find_returned(fetched: list[dict], table: list[dict], objects, room: dict[str, int],
+                  max_shift: float = MAX_SHIFT) -> list[int | None]:
+    """Which fetched targets are back on the table; returns the object id per fetched target (or None).
+
+    ``table``: the objects known to be on the table before (category, box), the fetched ones
+    not among them; ``objects``: this scene's objects not claimed by a remaining target;
+    ``room``: per category, how many more objects this scene shows than were left on the table
+    (none came back where there is no room: a box perception misplaced is no new object).  An
+    object that matches no known object (same category, box centre within ``max_shift`` of the
+    known object's box diagonal, one to one) is new on the table; each fetched target takes the
+    new object of its category nearest to where it was last seen (a carried object falls off
+    anywhere), at most one each and at most ``room`` per category.
+    """
+    objects = list(objects)
+    known = {obj_id for obj_id in _pair(table, objects, (max_shift,)) if obj_id is not None}
+    new = [obj for obj in objects if obj.id not in known]
+    found: list[int | None] = [None] * len(fetched)
+    left = dict(room)
+    for d, index, obj_id, category in sorted(
+            (_distance(entry, obj), index, obj.id, obj.category)
+            for index, entry in enumerate(fetched) for obj in new if obj.category == entry["category"]):
+        if found[index] is not None or obj_id in found or left.get(category, 0) <= 0:
+            continue
+        found[index] = obj_id
+        left[category] -= 1
     return found
 
 
 class UpdateTargets(SyncAction):
     """Resolve the user's targets in the current scene.
 
-    Reads ``targets`` (ids, category names or ``all``) and ``scene``; keeps the targets in
-    ``memory`` (category, box, id in the last scene, frames missed) and writes the ids of the
-    targets visible in this scene to ``target_ids``.  ``removed`` (from ExecuteGrasp) names
-    what the last grasp took off the table: those targets are fetched.  A target that vanished
-    without being grasped is looked for again in the next frames; FAILURE (so that the tree can
-    observe again) when no remaining target is visible in this frame, and FAILURE with "lost"
-    once one has been missing for ``max_missing`` frames.  FAILURE too when the first scene
-    lacks a requested target.
+    Reads ``targets`` (ids, category names or ``all``) and ``scene``; keeps in ``memory`` the
+    targets (category, box, id in the last scene, frames missed), the objects seen on the table
+    in the last frames and the targets fetched lately, and writes the ids of the targets visible
+    in this scene to ``target_ids``.  ``removed`` (from ExecuteGrasp) names what the last grasp
+    took off the table (ids in the scene the plan was made for, the last one this node saw):
+    those targets are fetched.  A target that vanished without being grasped is looked for again
+    in the next frames; FAILURE (so that the tree can observe again) when no remaining target is
+    visible in this frame, and FAILURE with "lost" once one has been missing for ``max_missing``
+    frames.  FAILURE too when the first scene lacks a requested target.
+
+    A fetched target can come back: a carried object falls off the lifted one onto the table, a
+    grasped one slips back.  For ``max_missing`` frames after its grasp, an object of a fetched
+    target's category that is new on the table is that target again (its memory entry restored
+    with the new box and id; the nearest to where it was, if several fetched targets share the
+    category).  New on the table: no remaining target claims it, it matches none of the objects
+    seen there before the grasp other than those the grasp took away (same category, box centre
+    within ``MAX_SHIFT`` box diagonals; an object missed in a frame or two still counts as
+    seen), and the scene shows more objects of its category than the last ``max_missing``
+    frames did once the grasps' objects are taken off (so a box that perception misplaced, or
+    an object it missed and sees again, is not taken for it).  Perception only: an object that
+    was on the table all along is not taken for a fetched target.  With ``all`` every object in
+    sight is a target anyway.
+
+    ``memory`` is the node's own state (opaque to the tree): a dict, or a plain list of targets as
+    earlier versions wrote it (then comebacks are looked for from the next frame on).
     """
 
     description = "targets (ids / names / all) + scene -> target_ids, tracked across frames"
     ports = [
         InputPort("targets", object, required=True, description="ids, category names (comma-separated) or 'all'"),
         InputPort("scene", SceneGraph, required=True, description="the current scene"),
-        InoutPort("memory", object, default=None, description="targets remembered from earlier frames"),
+        InoutPort("memory", object, default=None,
+                  description="targets, objects on the table and fetched targets remembered from earlier frames"),
         InoutPort("removed", object, default=None,
                   description="ids (in the previous scene) the last grasp took away; emptied once applied"),
-        InputPort("max_missing", int, default=3, description="frames a target may stay out of sight"),
+        InputPort("max_missing", int, default=3,
+                  description="frames a target may stay out of sight; frames a fetched target may come back in"),
         OutputPort("target_ids", list[int], description="ids of the remaining targets in this scene"),
         OutputPort("error", str, default="{error}", description="why the node failed"),
     ]
@@ -122,9 +181,12 @@ class UpdateTargets(SyncAction):
             self.set_output("memory", [])
             self.set_output("target_ids", sorted(scene.ids))
             return Status.SUCCESS
+        max_missing = self.get_input("max_missing")
         memory = self.get_input("memory")
+        table: list[dict] | None
+        counts: list[dict[str, int]]  # objects per category in each of the last frames, less those taken since
         if memory is None:
-            memory = []
+            targets: list[dict] = []
             for item in spec:
                 if isinstance(item, int):
                     if item not in scene.ids:
@@ -136,28 +198,79 @@ class UpdateTargets(SyncAction):
                         seen = sorted({o.category for o in scene.objects})
                         return self.fail(f"no {item!r} on the table; perception sees {', '.join(seen) or 'nothing'}")
                 for obj in matched:
-                    if all(t["id"] != obj.id for t in memory):
-                        memory.append({"category": obj.category, "bbox": _box(obj), "id": obj.id, "missing": 0})
+                    if all(t["id"] != obj.id for t in targets):
+                        targets.append(_entry(obj))
+            table, fetched, counts = None, [], []
         else:
+            if isinstance(memory, dict):
+                targets = [dict(t) for t in memory.get("targets", ())]
+                table = None if memory.get("table") is None else [dict(o) for o in memory["table"]]
+                fetched = [dict(f) for f in memory.get("fetched", ())]
+                counts = [dict(c) for c in memory.get("counts", ())]
+            else:  # a list of targets, as earlier versions kept it
+                targets, table, fetched, counts = [dict(t) for t in memory], None, [], []
             removed = set(self.get_input("removed") or ())
-            memory = [dict(t) for t in memory if t.get("id") not in removed]
+            if removed:
+                fetched += [{"category": t["category"], "bbox": t.get("bbox"), "age": 0}
+                            for t in targets if t.get("id") in removed]
+                targets = [t for t in targets if t.get("id") not in removed]
+                if table is not None:  # what the grasp took away is no longer on the table
+                    taken = [o["category"] for o in table if o.get("id") in removed]
+                    table = [o for o in table if o.get("id") not in removed]
+                    counts = [{c: max(0, n - taken.count(c)) for c, n in frame.items()} for frame in counts]
             self.set_output("removed", [])  # ids of the previous scene: apply them once
-        for target, obj_id in zip(memory, match_targets(memory, scene)):
+        previous_ids = [t.get("id") for t in targets]
+        for target, obj_id in zip(targets, match_targets(targets, scene)):
             if obj_id is None:
                 target["missing"] = target.get("missing", 0) + 1
                 target["id"] = None
             else:
                 target.update(bbox=_box(scene.object(obj_id)), id=obj_id, missing=0)
-        self.set_output("memory", memory)
-        lost = [t for t in memory if t["missing"] >= self.get_input("max_missing")]
+        if fetched and table is not None and counts:
+            claimed = {t["id"] for t in targets if t["id"] is not None}
+            # a remaining target seen again explains its own old entry on the table
+            followed = {old for old, t in zip(previous_ids, targets) if old is not None and t["id"] is not None}
+            known = [o for o in table if o.get("id") is None or o["id"] not in followed]
+            seen = _count(scene)
+            room = {c: n - max(frame.get(c, 0) for frame in counts) for c, n in seen.items()}
+            returned = find_returned(fetched, known, [o for o in scene.objects if o.id not in claimed], room)
+            for obj_id in returned:
+                if obj_id is not None:
+                    targets.append(_entry(scene.object(obj_id)))
+            fetched = [f for f, obj_id in zip(fetched, returned) if obj_id is None]
+        fetched = [dict(f, age=f.get("age", 0) + 1) for f in fetched if f.get("age", 0) + 1 < max_missing]
+        table = _follow_table(table or [], scene, max_missing)
+        counts = (counts + [_count(scene)])[-max(max_missing, 1):]
+        self.set_output("memory", {"targets": targets, "table": table, "counts": counts, "fetched": fetched})
+        lost = [t for t in targets if t["missing"] >= max_missing]
         if lost:
             return self.fail(f"lost target {lost[0]['category']}: out of sight for {lost[0]['missing']} frames "
                              f"without being grasped")
-        ids = sorted(t["id"] for t in memory if t["id"] is not None)
+        ids = sorted(t["id"] for t in targets if t["id"] is not None)
         self.set_output("target_ids", ids)
-        if memory and not ids:
-            return self.fail(f"no remaining target visible in this frame ({', '.join(t['category'] for t in memory)})")
+        if targets and not ids:
+            return self.fail(f"no remaining target visible in this frame ({', '.join(t['category'] for t in targets)})")
         return Status.SUCCESS
+
+
+def _entry(obj) -> dict:
+    return {"category": obj.category, "bbox": _box(obj), "id": obj.id, "missing": 0}
+
+
+def _count(scene: SceneGraph) -> dict[str, int]:
+    counts: dict[str, int] = {}
+    for obj in scene.objects:
+        counts[obj.category] = counts.get(obj.category, 0) + 1
+    return counts
+
+
+def _follow_table(table: list[dict], scene: SceneGraph, max_missing: int) -> list[dict]:
+    """The objects on the table after this frame: every object in sight, and those known before
+    that this frame missed, for fewer than ``max_missing`` frames in a row (detections flicker)."""
+    seen = _pair(table, scene.objects, (MAX_SHIFT,))
+    kept = [dict(o, id=None, missing=o.get("missing", 0) + 1)
+            for o, obj_id in zip(table, seen) if obj_id is None and o.get("missing", 0) + 1 < max_missing]
+    return [_entry(obj) for obj in scene.objects] + kept
 
 
 def _box(obj) -> list | None:
