@@ -406,11 +406,11 @@ class SapienUR5eRobot(RobotPlugin):
         x1, y1, x2, y2 = action.bbox
         if x2 <= 0 or y2 <= 0 or x1 >= w or y1 >= h or x2 - x1 < 2 or y2 - y1 < 2:
             return self._fail(started, f"box {list(action.bbox)} lies outside the {w}x{h} image or is empty", detail)
+        attempt = self._failed_attempts(action)
         try:
-            candidates = self._grasp_candidates(action, observation)
+            candidates = self._grasp_candidates(action, observation, attempt)
         except GraspError as exc:
             return self._fail(started, f"no grasp for object {action.object}: {exc}", detail)
-        attempt = self._failed_attempts(action)
         detail["attempt"] = attempt
         candidates = [[_varied(c, action.category, attempt) for c in group] for group in candidates]
         planner = self._motion_planner()
@@ -491,7 +491,7 @@ class SapienUR5eRobot(RobotPlugin):
         else:
             self._failed.append({"category": action.category, "centre": self._box_centre(action.bbox)})
 
-    def _grasp_candidates(self, action: GraspAction, observation: Observation) -> list[list]:
+    def _grasp_candidates(self, action: GraspAction, observation: Observation, attempt: int = 0) -> list[list]:
         """Groups of grasp candidates from the action's box and the observation's depth, preferred first.
 
         The first group whose pre-grasp and grasp poses have IK solutions is used.  With
@@ -500,7 +500,9 @@ class SapienUR5eRobot(RobotPlugin):
         for a horizontal approach, the plugin's own grasp of the same kind for the rest.  For
         cutlery the plugin's own grasp leads, because its fingertips go lower than a 4 mm fork
         (the world's stay 6 mm above the table), and so does the rim pinch when the side
-        approach's fingers would run into something (``GraspPose.path_clear``).
+        approach's fingers would run into something (``GraspPose.path_clear``) -- on the first
+        and every other ``attempt`` only: what blocks the path may be the object itself (a bowl
+        lying on its side), and then the side grasp is the one that holds.
         """
         from .perception_grasp import SIDE_GRASP, GraspCandidate, GraspError, grasp_candidates, refine_box
         from .tableware import CATEGORIES, CUTLERY
@@ -552,7 +554,7 @@ class SapienUR5eRobot(RobotPlugin):
                 continue
             # cutlery: the plugin's grasp goes lower; a side approach whose fingers would hit what
             # stands around (the bowl a nested bowl sits in) gives way to the rim pinch from above
-            if action.category in CUTLERY or (strategy == "rim" and not path_clear):
+            if action.category in CUTLERY or (strategy == "rim" and not path_clear and attempt % 2 == 0):
                 groups.insert(0, group)
             else:
                 groups.append(group)
