@@ -67,6 +67,10 @@ def _plugin_options(args: argparse.Namespace) -> dict[str, dict[str, Any]]:
     return per_kind
 
 
+# what a run and its plugins write under <out>/steps/ (the robot's pictures and grasp log too)
+STEP_RECORDS = ("plan_*.json", "current_*.json", "step_*.png", "*.jsonl")
+
+
 class RunReport:
     """Writes what happened during a run: tick log (JSON lines), node failures, summary.
 
@@ -86,7 +90,12 @@ class RunReport:
         self.grasp_seconds = 0.0  # simulated (or real) execution time the robot reported
         self._log = None
         if out is not None:
-            (out / "steps").mkdir(parents=True, exist_ok=True)
+            steps = out / "steps"
+            steps.mkdir(parents=True, exist_ok=True)
+            # a report describes one run: the step records of an earlier run into this directory go
+            for pattern in STEP_RECORDS:
+                for old in steps.glob(pattern):
+                    old.unlink()
             self._log = (out / "tree_log.jsonl").open("w")
 
     def status_change(self, node: str, node_id: str, previous: str, current: str) -> None:

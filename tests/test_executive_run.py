@@ -49,6 +49,19 @@ def test_multiple_targets_tree_runs_embedded_and_writes_a_report(run_cli, tmp_pa
     assert len(records[0]["scene"]["objects"]) == 5 and len(records[-1]["scene"]["objects"]) == 2
 
 
+def test_a_run_into_an_earlier_runs_directory_keeps_only_its_own_step_records(run_cli, tmp_path):
+    steps = tmp_path / "steps"
+    steps.mkdir()
+    for name in ("plan_009.json", "step_009.png", "robot_steps.jsonl"):
+        (steps / name).write_text("from an earlier, longer run")
+    (tmp_path / "notes.txt").write_text("the user's own")
+    result = run_cli("run", "trees/multiple_targets.xml", "--targets", "bowl,apple", *DOUBLE_PLUGINS, "--out", str(tmp_path))
+    assert result.returncode == 0, result.stderr
+    assert sorted(p.name for p in steps.glob("plan_*.json")) == [f"plan_00{i}.json" for i in range(1, 5)]
+    assert not (steps / "step_009.png").exists() and not (steps / "robot_steps.jsonl").exists()
+    assert (tmp_path / "notes.txt").read_text() == "the user's own"
+
+
 def test_oracle_runs_are_marked_privileged(run_cli):
     result = run_cli("run", "trees/clear_table.xml", *DOUBLE_PLUGINS, "--perception", "oracle")
     assert result.returncode == 0, result.stderr
