@@ -269,7 +269,8 @@ def markdown_report(result: dict) -> str:
     lines = ["# Table II: rationality (%) of planning actions", ""]
     lines.append(f"Scenes per level: {result['config']['scenes']}, seed {result['config']['seed']}, "
                  f"objects {result['config']['min_objects']}-{result['config']['max_objects']}; "
-                 f"grasp success rates provisional: {result['config']['capabilities_provisional']}.")
+                 f"capability files provisional (grasp success rates or the category recalls beside them): "
+                 f"{result['config']['capabilities_provisional']}.")
     lines.append("")
     for level, data in result["levels"].items():
         lines.append(f"## Observation: {level}")
