@@ -51,6 +51,18 @@ def test_a_pushed_target_is_found_beyond_its_old_box_but_not_across_the_table(tr
     assert status is Status.SUCCESS and ids == [6]
 
 
+def test_a_target_that_left_with_another_object_is_not_taken_for_the_neighbour_of_its_category(tracker):
+    """The grasp of the spoon took the target bowl along; the other bowl beside it was there all along."""
+    tracker(scene((0, "bowl", 100), (1, "bowl", 150), (2, "spoon", 100)), targets="0")
+    status, ids, error = tracker(scene((5, "bowl", 150)), targets="0", removed=[2])
+    assert status is Status.FAILURE and ids == [] and "no remaining target visible" in error
+
+
+def test_a_target_pushed_where_no_object_of_its_category_was_is_still_found(tracker):
+    tracker(scene((0, "bowl", 100), (1, "apple", 150)), targets="0")
+    assert tracker(scene((3, "bowl", 150), (4, "apple", 200)), targets="0")[:2] == (Status.SUCCESS, [3])
+
+
 def test_fetched_targets_leave_the_list_and_the_task_ends(tracker):
     tracker(scene((0, "bowl", 100), (1, "apple", 200), (2, "spoon", 105)))
     # the bowl was lifted with the spoon in it

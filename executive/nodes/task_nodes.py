@@ -11,7 +11,7 @@ the object it was carried on) is told from an object that was there all along.
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, Sequence
 
 from py_trees.common import Status
 
@@ -86,17 +86,29 @@ def _pair(entries: list[dict], objects, limits) -> list[int | None]:
 
 
 def match_targets(memory: list[dict], scene: SceneGraph, max_shift: float = MAX_SHIFT,
-                  max_push: float = MAX_PUSH) -> list[int | None]:
+                  max_push: float = MAX_PUSH, others: Sequence[dict] = ()) -> list[int | None]:
     """Find remembered targets in a new scene; returns the matched object id per target (or None).
 
     First pass: same category, box centre moved by at most ``max_shift`` of the target's box
     diagonal, closest pairs first.  Second pass: a target still unmatched takes the nearest
     unclaimed object of its category within ``max_push`` diagonals (a failed grasp can push a
     target out of its old box, not across the table: a target that left with another object
-    must not turn into some other object of its category far away).  Each object matches at
-    most one target.
+    must not turn into some other object of its category far away).  ``others``: remembered
+    objects that are not targets (category, box); an object the first pass leaves and that is
+    one of them where it was (within ``max_shift``) is no pushed target: a target that left
+    with another object must not turn into the neighbour that was there all along.  Each
+    object matches at most one target.
     """
-    return _pair(memory, scene.objects, (max_shift, max_push))
+    found = _pair(memory, scene.objects, (max_shift,))
+    if all(obj_id is not None for obj_id in found):
+        return found
+    free = [obj for obj in scene.objects if obj.id not in found]
+    stayed = {obj_id for obj_id in _pair(list(others), free, (max_shift,)) if obj_id is not None}
+    missing = [index for index, obj_id in enumerate(found) if obj_id is None]
+    pushed = _pair([memory[index] for index in missing], [obj for obj in free if obj.id not in stayed], (max_push,))
+    for index, obj_id in zip(missing, pushed):
+        found[index] = obj_id
+    return found
 
 
 def find_returned(fetched: list[dict], table: list[dict], objects, room: dict[str, int],
@@ -220,7 +232,9 @@ class UpdateTargets(SyncAction):
                     counts = [{c: max(0, n - taken.count(c)) for c, n in frame.items()} for frame in counts]
             self.set_output("removed", [])  # ids of the previous scene: apply them once
         previous_ids = [t.get("id") for t in targets]
-        for target, obj_id in zip(targets, match_targets(targets, scene)):
+        # the other objects seen on the table before: a target is none of them
+        others = [o for o in table or () if o.get("id") is not None and o["id"] not in previous_ids]
+        for target, obj_id in zip(targets, match_targets(targets, scene, others=others)):
             if obj_id is None:
                 target["missing"] = target.get("missing", 0) + 1
                 target["id"] = None
