@@ -58,6 +58,14 @@ def test_a_target_that_left_with_another_object_is_not_taken_for_the_neighbour_o
     assert status is Status.FAILURE and ids == [] and "no remaining target visible" in error
 
 
+def test_a_neighbour_close_to_a_target_that_left_stays_the_neighbour(tracker):
+    """Nested bowls side by side: the target's pair went; the other pair's outer bowl is near its old box."""
+    tracker(scene((2, "bowl", 120), (4, "bowl", 100), (5, "bowl", 98)), targets="4")
+    # bowl 2 is where it was, 0.7 box diagonals from the target's old box (within a frame's shift)
+    status, ids, _ = tracker(scene((7, "bowl", 120)), targets="4", removed=[5])
+    assert status is Status.FAILURE and ids == []
+
+
 def test_a_target_pushed_where_no_object_of_its_category_was_is_still_found(tracker):
     tracker(scene((0, "bowl", 100), (1, "apple", 150)), targets="0")
     assert tracker(scene((3, "bowl", 150), (4, "apple", 200)), targets="0")[:2] == (Status.SUCCESS, [3])

@@ -94,16 +94,16 @@ def match_targets(memory: list[dict], scene: SceneGraph, max_shift: float = MAX_
     unclaimed object of its category within ``max_push`` diagonals (a failed grasp can push a
     target out of its old box, not across the table: a target that left with another object
     must not turn into some other object of its category far away).  ``others``: remembered
-    objects that are not targets (category, box); an object the first pass leaves and that is
-    one of them where it was (within ``max_shift``) is no pushed target: a target that left
-    with another object must not turn into the neighbour that was there all along.  Each
-    object matches at most one target.
+    objects that are not targets (category, box); they take part in the first pass, so that an
+    object still where one of them was is that one, not a target that left its box nearby (a
+    target that left with another object must not turn into the neighbour that was there all
+    along), and the second pass leaves them too.  Each object matches at most one target.
     """
-    found = _pair(memory, scene.objects, (max_shift,))
+    paired = _pair(list(memory) + list(others), scene.objects, (max_shift,))
+    found, stayed = paired[:len(memory)], {obj_id for obj_id in paired[len(memory):] if obj_id is not None}
     if all(obj_id is not None for obj_id in found):
         return found
     free = [obj for obj in scene.objects if obj.id not in found]
-    stayed = {obj_id for obj_id in _pair(list(others), free, (max_shift,)) if obj_id is not None}
     missing = [index for index, obj_id in enumerate(found) if obj_id is None]
     pushed = _pair([memory[index] for index in missing], [obj for obj in free if obj.id not in stayed], (max_push,))
     for index, obj_id in zip(missing, pushed):
