@@ -66,6 +66,17 @@ def test_a_neighbour_close_to_a_target_that_left_stays_the_neighbour(tracker):
     assert status is Status.FAILURE and ids == []
 
 
+def test_nested_bowls_sharing_a_centre_are_told_apart_by_their_size(tracker):
+    """The inner bowl (target) and the outer one have the same box centre; the plate beside them left."""
+    def frame(*objects, removed=None):
+        return tracker(SceneGraph.from_dict({"version": 1, "relations": [], "objects": [
+            {"id": i, "category": c, "bbox": b} for i, c, b in objects]}), targets="3", removed=removed)
+
+    frame((1, "plate", [400, 200, 600, 400]), (2, "bowl", [245, 43, 380, 161]), (3, "bowl", [258, 53, 368, 151]))
+    status, ids, _ = frame((5, "bowl", [257, 53, 368, 151]), (6, "bowl", [245, 42, 380, 161]), removed=[1])
+    assert status is Status.SUCCESS and ids == [5]
+
+
 def test_a_target_pushed_where_no_object_of_its_category_was_is_still_found(tracker):
     tracker(scene((0, "bowl", 100), (1, "apple", 150)), targets="0")
     assert tracker(scene((3, "bowl", 150), (4, "apple", 200)), targets="0")[:2] == (Status.SUCCESS, [3])

@@ -67,17 +67,29 @@ def _distance(entry: dict, obj) -> float:
     return math.hypot(tx - ox, ty - oy) / max(_diagonal(entry["bbox"]), 1.0)
 
 
+def _size_change(entry: dict, obj) -> float:
+    """How much ``obj``'s box diagonal differs from a remembered ``entry``'s, in the entry's diagonals."""
+    if entry.get("bbox") is None or obj.bbox is None:
+        return 0.0
+    return abs(_diagonal(entry["bbox"]) - _diagonal(obj.bbox)) / max(_diagonal(entry["bbox"]), 1.0)
+
+
 def _pair(entries: list[dict], objects, limits) -> list[int | None]:
-    """One-to-one: per entry the id of an object of its category, closest pairs first, pass per limit."""
+    """One-to-one: per entry the id of an object of its category, closest pairs first, pass per limit.
+
+    Closest counts the change of box size too: nested bowls share a centre, and only their
+    sizes tell the inner from the outer.  The limit applies to the centre distance alone (a
+    detector's box of one object can grow or shrink between frames).
+    """
     found: list[int | None] = [None] * len(entries)
     taken: set[int] = set()
     for limit in limits:
         candidates = sorted(
-            (_distance(entry, obj), index, obj.id)
+            (_distance(entry, obj) + _size_change(entry, obj), _distance(entry, obj), index, obj.id)
             for index, entry in enumerate(entries) if found[index] is None
             for obj in objects if obj.category == entry["category"] and obj.id not in taken
         )
-        for d, index, obj_id in candidates:
+        for _, d, index, obj_id in candidates:
             if d > limit or found[index] is not None or obj_id in taken:
                 continue
             found[index] = obj_id
