@@ -15,31 +15,22 @@ the successes per category, and how many of them took only the object and what r
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import sys
 import time
 from pathlib import Path
 
 from executive.messages import GraspAction, SceneSpec
+from plugins.robots.sapien_ur5e.dataset_commands import parse_range
 from plugins.robots.sapien_ur5e.robot_plugin import SapienUR5eRobot
-
-
-def seed_range(text: str) -> tuple[int, int]:
-    """``"0-11"`` -> ``(0, 11)``; ``"4"`` -> ``(4, 4)``."""
-    low, _, high = text.partition("-")
-    try:
-        first, last = int(low), int(high or low)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"seeds must be FIRST-LAST or one seed, got {text!r}") from None
-    if first < 0 or last < first:
-        raise argparse.ArgumentTypeError(f"seeds must be FIRST-LAST with 0 <= FIRST <= LAST, got {text!r}")
-    return first, last
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--categories", required=True, help="comma-separated categories, e.g. bowl,knife")
-    parser.add_argument("--seeds", type=seed_range, default=(0, 11), help="scene seeds FIRST-LAST (default: 0-11, Table III's)")
+    parser.add_argument("--seeds", type=functools.partial(parse_range, minimum=0), default=(0, 11),
+                        help="scene seeds FIRST-LAST (default: 0-11, Table III's)")
     parser.add_argument("--out", type=Path, default=None, help="JSON file for the per-grasp records")
     args = parser.parse_args()
     categories = {c.strip() for c in args.categories.split(",") if c.strip()}

@@ -22,13 +22,14 @@ from executive.plugins import Command
 __all__ = ["DatasetMakeCommand", "DatasetShowCommand", "DatasetStatsCommand", "DatasetCheckCommand", "main"]
 
 
-def _range(text: str) -> tuple[int, int]:
+def parse_range(text: str, minimum: int = 1) -> tuple[int, int]:
+    """``"8-12"`` -> ``(8, 12)``, ``"4"`` -> ``(4, 4)``: an argparse type for N or N-M, N >= ``minimum``."""
     lo, _, hi = text.partition("-")
     try:
         lo_i, hi_i = int(lo), int(hi or lo)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected N or N-M, got {text!r}") from None
-    if lo_i < 1 or hi_i < lo_i:
+    if lo_i < minimum or hi_i < lo_i:
         raise argparse.ArgumentTypeError(f"bad range {text!r}")
     return lo_i, hi_i
 
@@ -60,7 +61,7 @@ class DatasetMakeCommand(Command):
 
     def add_arguments(self, parser: argparse.ArgumentParser) -> None:
         parser.add_argument("--scenes", type=int, required=True, help="number of scenes in the split")
-        parser.add_argument("--objects", type=_range, default=(8, 12), help="objects per scene, N or N-M (default 8-12)")
+        parser.add_argument("--objects", type=parse_range, default=(8, 12), help="objects per scene, N or N-M (default 8-12)")
         parser.add_argument("--views", type=int, default=3, help="camera views per scene (default 3)")
         parser.add_argument("--seed", type=int, default=0, help="base seed; scene i uses a seed derived from it and i")
         parser.add_argument("--out", type=Path, required=True, help="split directory")
