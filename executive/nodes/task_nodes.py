@@ -84,12 +84,15 @@ def _pair(entries: list[dict], objects, limits) -> list[int | None]:
     found: list[int | None] = [None] * len(entries)
     taken: set[int] = set()
     for limit in limits:
-        candidates = sorted(
-            (_distance(entry, obj) + _size_change(entry, obj), _distance(entry, obj), index, obj.id)
-            for index, entry in enumerate(entries) if found[index] is None
-            for obj in objects if obj.category == entry["category"] and obj.id not in taken
-        )
-        for _, d, index, obj_id in candidates:
+        candidates = []
+        for index, entry in enumerate(entries):
+            if found[index] is not None:
+                continue
+            for obj in objects:
+                if obj.category == entry["category"] and obj.id not in taken:
+                    d = _distance(entry, obj)
+                    candidates.append((d + _size_change(entry, obj), d, index, obj.id))
+        for _, d, index, obj_id in sorted(candidates):
             if d > limit or found[index] is not None or obj_id in taken:
                 continue
             found[index] = obj_id
@@ -115,9 +118,9 @@ def match_targets(memory: list[dict], scene: SceneGraph, max_shift: float = MAX_
     found, stayed = paired[:len(memory)], {obj_id for obj_id in paired[len(memory):] if obj_id is not None}
     if all(obj_id is not None for obj_id in found):
         return found
-    free = [obj for obj in scene.objects if obj.id not in found]
+    free = [obj for obj in scene.objects if obj.id not in found and obj.id not in stayed]
     missing = [index for index, obj_id in enumerate(found) if obj_id is None]
-    pushed = _pair([memory[index] for index in missing], [obj for obj in free if obj.id not in stayed], (max_push,))
+    pushed = _pair([memory[index] for index in missing], free, (max_push,))
     for index, obj_id in zip(missing, pushed):
         found[index] = obj_id
     return found

@@ -362,7 +362,8 @@ def _side_path_clear(depth_mm, intrinsics, camera_pose, grasp: GraspPose, radial
                 & (across < grasp.opening / 2 + FINGER_WIDTH))
     # within the fingers' height, with room above: the object's own wider rim stays higher
     z = points[corridor, 2]
-    lower_edge, upper_edge = grasp.position[2] - SIDE_FINGER_HALF_HEIGHT, grasp.position[2] + 2 * SIDE_FINGER_HALF_HEIGHT
+    lower_edge = grasp.position[2] - SIDE_FINGER_HALF_HEIGHT
+    upper_edge = grasp.position[2] + 2 * SIDE_FINGER_HALF_HEIGHT
     return int(np.sum((z > lower_edge) & (z < upper_edge))) < SIDE_PATH_MIN_POINTS
 
 
