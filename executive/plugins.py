@@ -104,6 +104,13 @@ class PlannerPlugin(Plugin):
     def plan(self, scene: SceneGraph, targets: Sequence[int]) -> Plan:
         """The decision chain that fetches ``targets`` (object ids of ``scene``)."""
 
+    def begin_task(self) -> None:
+        """A new task starts: forget whatever was learnt from earlier observations.
+
+        Planners that keep no state between calls need not override it; a planner that tracks
+        its belief across the looks of a task (hsrn_pomdp, paper eq. 5) resets it here.
+        """
+
 
 class RobotPlugin(Plugin):
     KIND = "robot"
@@ -189,6 +196,7 @@ VERBS: Mapping[str, Mapping[str, Verb]] = {
     },
     "planner": {
         "plan": Verb("planner", "plan", (Argument("scene", SceneGraph), _Targets("targets", None)), Plan),
+        "begin_task": Verb("planner", "begin_task", (), None),
     },
     "robot": {
         "reset": Verb("robot", "reset", (Argument("spec", SceneSpec),), None),

@@ -115,6 +115,31 @@ def test_clear_table_in_process_empties_the_table():
     assert len(robot.grasps) == 5
 
 
+class TaskCountingPlanner(LeafFirstPlanner):
+    """Records the order of begin_task and plan calls."""
+
+    def __init__(self):
+        super().__init__()
+        self.calls: list[str] = []
+
+    def begin_task(self) -> None:
+        self.calls.append("begin_task")
+
+    def plan(self, scene, targets):
+        self.calls.append("plan")
+        return super().plan(scene, targets)
+
+
+def test_task_trees_tell_the_planner_once_that_a_task_begins():
+    planner = TaskCountingPlanner()
+    with embedded_doubles(planner=planner) as plugins:
+        tree = load_tree(str(REPO / "trees/clear_table.xml"), executive_registry(), context={"plugins": plugins},
+                         inputs={"seed": 0, "max_grasps": 20, "targets": None})
+        assert tree.tick_until_done(period_s=0.002, timeout_s=60) is Status.SUCCESS
+    assert planner.calls[0] == "begin_task"
+    assert planner.calls.count("begin_task") == 1 and planner.calls.count("plan") >= 5
+
+
 def _bus_args(endpoint: str) -> argparse.Namespace:
     return argparse.Namespace(listen=None, connect=[endpoint], zenoh_config=None, namespace="t", prefix="tabletop")
 

@@ -16,6 +16,7 @@
     <Sequence>
       <Script code="grasps := 0; done := false"/>
       <ResetRobot seed="{seed}"/>
+      <BeginTask/>
       <!-- KeepRunningUntilFailure ends the loop with FAILURE both when the planner reported
            done and when a step failed; the Fallback tells the two apart by `done`. -->
       <Fallback>

@@ -120,6 +120,18 @@ class Perceive(PluginAction):
         return (self.get_input("observation"),)
 
 
+class BeginTask(PluginAction):
+    """Tell the planner that a new task starts, so that it forgets earlier tasks' observations.
+
+    A planner that tracks its belief over the looks of a task (paper eq. 5) needs the boundary;
+    the others ignore it.
+    """
+
+    KIND, VERB = "planner", "begin_task"
+    description = "planner.begin_task()"
+    ports = [_timeout_port(30.0), ERROR_PORT]
+
+
 class Plan(PluginAction):
     """Plan the decision chain for ``targets`` in ``scene``; writes the Plan to ``plan``.
 
@@ -186,4 +198,4 @@ class ExecuteGrasp(PluginAction):
         return Status.SUCCESS
 
 
-PLUGIN_ACTIONS = (ResetRobot, Observe, Perceive, Plan, ExecuteGrasp)
+PLUGIN_ACTIONS = (ResetRobot, Observe, Perceive, BeginTask, Plan, ExecuteGrasp)

@@ -16,7 +16,8 @@ class SrtPlanner(PlannerPlugin):
 
     ``plan`` validates the targets (unknown id, empty list -> :class:`MessageError`)
     and wraps :meth:`chain`.  Planners are pure functions of their inputs: no
-    randomness, no state kept between calls.
+    randomness; no state kept between calls, except a belief-tracking planner's evidence from the
+    looks of the current task (between two ``begin_task`` calls).
     """
 
     NAME = ""

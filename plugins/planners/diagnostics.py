@@ -209,8 +209,13 @@ def classify_misses(scenes: int = 150, seed: int = 0, level: str = "moderate", p
             is_dev = chain_aos(true_plan) != reference and chain_aos(ideal.plan(truth, task.targets).chain) == reference
             totals[task.kind + "_dev"] += is_dev
             if closed:
-                res = closed_loop(planner, truth, task.targets, lvl, np.random.default_rng([seed, k, task_index, 3]),
-                                  first_observation=observed, first_chain=chain if given else None)
+                # as in the evaluation: a task begins, so a belief-tracking planner tracks its looks
+                # (a planner of its own, so that the one-shot analysis below stays memoryless)
+                looping = _planner(planner_name)
+                looping.begin_task()
+                first = looping.plan(observed, given).chain if given else None
+                res = closed_loop(looping, truth, task.targets, lvl, np.random.default_rng([seed, k, task_index, 3]),
+                                  first_observation=observed, first_chain=first)
                 closed_counts[task.kind + "_aos"] += res.aos_ok
                 closed_counts[task.kind + "_task"] += res.task_ok
             if observed.pair_probs is not None and given and samples:

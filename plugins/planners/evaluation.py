@@ -178,6 +178,7 @@ def evaluate(
                     and chain_aos(ideal.plan(truth, task.targets).chain) == reference
                 )
                 for name, planner in planners.items():
+                    planner.begin_task()  # a belief-tracking planner forgets the last task's looks
                     if given:
                         start = time.perf_counter()
                         chain = planner.plan(observed, given).chain

@@ -53,21 +53,22 @@ Ours (the paper leaves these open):
   91.0 / 71.5 / 39.0.  Under the calibrated noise the modal sampled AOS is itself the
   principle's in only 178 / 199 ST, 157 / 200 MT and 55 / 100 TC tasks: the errors are
   confident (hard images, mislocalised objects), so no choice from the belief recovers them.
-- Memoryless (the planner contract: no state between calls): each call's belief is built from
-  that observation alone; paper eq. 5 tracks it across steps, which needs state and object
-  identity across frames.  This is why hsrn_pomdp trails hsrn_greedy on table clearing at
-  ``moderate``, seed 0 (AR_w excluding deviation tasks 93.00 vs 95.00; the gap is two tasks). In both,
-  the last two objects of a stack with a true stable edge (cup -> spoon, plate -> bowl) are
-  re-observed as ambiguous (P(np) 0.58 / 0.67, the rest weak), after every earlier look said
-  ~1.0. The -20 accident on the weak share puts the carry threshold near P(np) 0.65 (cup ->
-  spoon; about 0.40 without the accident term), so the planner grasps the child apart, while
-  hsrn_greedy's argmax carries it. The look-ahead values are correct for that belief (checked by hand).
-  Over seeds 0 / 1 / 2 the two tie on those tasks (310 / 325 each: 93.00 / 95.93 / 97.06 vs
-  95.00 / 96.75 / 94.12). An analysis-only prototype that Bayes-fused each pair's evidence over
-  the closed loop's looks (the noise model's prior; looks independent, as the noise model
-  draws them) gave 98.00 / 96.75 / 99.02. It is not used: a real camera re-imaging an
-  unchanged pair from the same pose does not give independent errors, so the fusion would be
-  overconfident outside the simulation.
+- Belief tracking (paper eq. 5, ``tracking.py``): after ``begin_task`` the relation belief is
+  tracked over the task's looks by Bayes' rule (transition: a pair keeps its relation with
+  ``persistence`` 0.95; an object that moved, or an id that changed category, starts afresh;
+  observation: each look's 5-class posterior as a likelihood under a uniform prior, tempered by
+  ``evidence_weight``).  Without ``begin_task`` (or with ``track_belief=false``) each call's
+  belief comes from that observation alone.  Why it matters: with the memoryless belief
+  hsrn_pomdp trailed hsrn_greedy on table clearing at ``moderate``, seed 0 (AR_w excluding
+  deviation tasks 93.00 vs 95.00).  In both lost tasks the last two objects of a stack with a
+  true stable edge (cup -> spoon, plate -> bowl) were re-observed as ambiguous (P(np) 0.58 /
+  0.67, the rest weak) after every earlier look said ~1.0; the -20 accident on the weak share
+  puts the carry threshold near P(np) 0.65, so the planner grasped the child apart, while
+  hsrn_greedy's argmax carried it.  Tracked, the earlier looks carry the decision: 98.00 on seed
+  0 (``executive eval planners``); the numbers do not move for persistence 0.9-1.0 or an evidence
+  weight of 0.5.  The looks of the noise model are independent given the scene; a real camera
+  re-imaging an unchanged pair from the same pose is not, which is what ``evidence_weight`` < 1
+  is for.
 """
 
 from __future__ import annotations
@@ -80,12 +81,13 @@ from typing import Sequence
 
 import numpy as np
 
-from executive.messages import GraspStep, SceneGraph
+from executive.messages import GraspStep, Plan, SceneGraph
 
 from ..base import SrtPlanner
 from ..capabilities import Capabilities
 from .belief import SceneBelief
 from .sampling import sample_structures
+from .tracking import RelationTracker
 
 __all__ = ["HsrnPomdpPlanner", "PomdpDecision", "RewardModel"]
 
@@ -145,6 +147,9 @@ class HsrnPomdpPlanner(SrtPlanner):
         ideal_robot: bool = False,
         samples: int = 0,
         seed: int = 0,
+        track_belief: bool = True,
+        persistence: float = 0.95,
+        evidence_weight: float = 1.0,
     ):
         super().__init__()
         if not 0.0 < float(discount) < 1.0:
@@ -158,6 +163,27 @@ class HsrnPomdpPlanner(SrtPlanner):
             raise ValueError(f"samples must not be negative, got {samples}")
         self.samples = int(samples)
         self.seed = int(seed)
+        # paper eq. 5: the relation belief is tracked over the looks of a task (tracking.py)
+        self.tracker = (
+            RelationTracker(persistence=float(persistence), evidence_weight=float(evidence_weight))
+            if _flag(track_belief) else None
+        )
+        self._tracking = False
+
+    def begin_task(self) -> None:
+        """Start tracking the belief over the looks of a new task (and forget the last task's).
+
+        Until the first call the planner is memoryless: a caller that plans unrelated scenes
+        with one instance (the ``plan`` CLI, tests) never mixes their evidence.
+        """
+        self._tracking = self.tracker is not None
+        if self.tracker is not None:
+            self.tracker.reset()
+
+    def plan(self, scene: SceneGraph, targets: Sequence[int]) -> Plan:
+        if self._tracking:
+            scene = self.tracker.update(scene)
+        return super().plan(scene, targets)
 
     def chain(self, scene: SceneGraph, targets: tuple[int, ...]) -> Sequence[GraspStep]:
         return self.decide(scene, targets).chain
@@ -179,6 +205,17 @@ class HsrnPomdpPlanner(SrtPlanner):
             alternative.structure = "sampled"
             return alternative
         return decision
+
+
+def _flag(value) -> bool:
+    """A boolean option, also as the strings plugin options arrive in (``-o planner.track_belief=false``)."""
+    if isinstance(value, str):
+        if value.lower() in ("1", "true", "yes", "on"):
+            return True
+        if value.lower() in ("0", "false", "no", "off"):
+            return False
+        raise ValueError(f"expected a boolean, got {value!r}")
+    return bool(value)
 
 
 def _principle_aos(decision: PomdpDecision, index: dict[int, int]) -> frozenset[int]:

@@ -66,6 +66,9 @@ class _PlannerSwitch(PlannerPlugin):
     def plan(self, scene, targets):
         return self.planners[self.current].plan(scene, targets)
 
+    def begin_task(self) -> None:
+        self.planners[self.current].begin_task()
+
     def close(self) -> None:
         for planner in self.planners.values():
             planner.close()
