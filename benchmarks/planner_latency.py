@@ -4,7 +4,9 @@
 
 For 3, 6, 12, 20 and 30 objects: moderate-noise observations of generated dining tables,
 table-clearing targets (the largest action space) and a 3-target task; prints p50 / p95 of
-``plan`` in milliseconds and the peak memory one ``plan`` call allocates (tracemalloc).
+``plan`` in milliseconds and the peak memory one ``plan`` call allocates (tracemalloc).  Each
+timed call is the second look of a task (``begin_task``, one earlier look), so hsrn_pomdp's time
+includes fusing the look into the tracked belief.
 Goal (planner issue): hsrn_pomdp p50 <= 10 ms at 12 objects and <= 100 ms at 30 objects.
 ``pomdp+64smp`` is hsrn_pomdp with the sampled-SRT choice (``samples=64``, off by default).
 """
@@ -40,13 +42,19 @@ def main() -> int:
         for k in range(args.repeats):
             rng = np.random.default_rng([args.seed, n, k])
             truth = generate_scene(rng, n_objects=n)
+            earlier = observe(truth, NOISE_LEVELS["moderate"], rng)
             observed = observe(truth, NOISE_LEVELS["moderate"], rng)
-            ids = observed.ids
-            cases.append((observed, {"TC": ids, "MT": ids[: min(3, len(ids))]}))
+            ids = [i for i in observed.ids if i in set(earlier.ids)]
+            if ids:  # targets are designated among the detections of both looks
+                cases.append((observed, {"TC": ids, "MT": ids[: min(3, len(ids))]}, earlier))
         for planner in planners:
             for task in ("MT", "TC"):
                 times, peak = [], 0
-                for observed, targets in cases:
+                for observed, targets, earlier in cases:
+                    # within a task, as the closed loop calls it: hsrn_pomdp fuses this look with
+                    # the earlier one (paper eq. 5), which the timing includes
+                    planner.begin_task()
+                    planner.plan(earlier, targets[task])
                     start = time.perf_counter()
                     planner.plan(observed, targets[task])
                     times.append(time.perf_counter() - start)

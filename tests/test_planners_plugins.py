@@ -272,3 +272,25 @@ def test_carry_rates_may_depend_on_the_child(tmp_path):
     path.write_text(json.dumps(bad))
     with pytest.raises(MessageError, match="carry_by_child.bowl"):
         Capabilities.load(path)
+
+
+def test_unlisted_fruit_and_cutlery_fall_back_on_their_kind(tmp_path):
+    # the world has no peach: a peach on a plate falls off like the measured apple and pear do,
+    # not at the plate's pooled rate, and its grasp rate is the measured fruit's mean
+    from executive.messages import Relation, SceneObject
+    from plugins.planners.capabilities import Capabilities
+
+    rates = {"provisional": False, "default": {"grasp": 0.5, "carry": 0.9},
+             "categories": {"plate": {"grasp": 0.9, "carry": 0.6, "carry_by_child": {"apple": 0.05, "pear": 0.15, "bowl": 0.4}},
+                            "apple": {"grasp": 1.0}, "pear": {"grasp": 0.8}, "spoon": {"grasp": 0.7}}}
+    path = tmp_path / "rates.json"
+    path.write_text(json.dumps(rates))
+    caps = Capabilities.load(path)
+    assert caps.grasp("peach") == pytest.approx(0.9) and caps.grasp("chopsticks") == pytest.approx(0.7)
+    assert caps.grasp("teapot") == 0.5  # no kind: the default
+    assert caps.carry("plate", "peach") == pytest.approx(0.1)
+    assert caps.carry("plate", "chopsticks") == 0.6  # no cutlery measured on plates: the plate's rate
+    assert caps.carry("plate", "bowl") == 0.4
+    scene = SceneGraph(objects=(SceneObject(0, "plate", 1.0, None), SceneObject(1, "peach", 1.0, None)),
+                       relations=(Relation(0, 1, "stable"),))
+    assert [s.object for s in HsrnPomdpPlanner(success_rates_file=str(path)).plan(scene, [0, 1]).chain] == [1, 0]

@@ -7,6 +7,12 @@ values are then hand-chosen stand-ins until the robot and perception issues meas
 Carry retention may depend on what is carried (an apple rolls off a lifted plate, a bowl may
 not): a category entry's ``carry_by_child`` (``{child category: rate}``) refines its ``carry``,
 which stays the rate for every other child.
+
+Categories the file does not list fall back on their *kind* (fruit, cutlery: the scene
+generator's groups): the grasp rate is the mean measured rate of the listed categories of that
+kind, and a child's carry rate is the one measured for its kind on that carrier.  The simulated
+world has no peach, plum or chopsticks, so the calibration cannot measure them; a peach on a
+plate falls off like the apple does, not at the plate's pooled rate over all children.
 """
 
 from __future__ import annotations
@@ -19,11 +25,20 @@ from typing import Any, Mapping
 
 from executive.messages import MessageError
 
+from .scene_generator import CUTLERY, FRUIT
+
 PACKAGE_DIR = Path(__file__).resolve().parent
 DEFAULT_SUCCESS_RATES = PACKAGE_DIR / "grasp_success_rates.json"
 DEFAULT_RECALL = PACKAGE_DIR / "category_recall.json"
 
-__all__ = ["Capabilities", "DEFAULT_SUCCESS_RATES", "DEFAULT_RECALL"]
+__all__ = ["Capabilities", "DEFAULT_SUCCESS_RATES", "DEFAULT_RECALL", "kind_of"]
+
+_KINDS = {**{c: "fruit" for c in FRUIT}, **{c: "cutlery" for c in CUTLERY}}
+
+
+def kind_of(category: str) -> str | None:
+    """The kind (``fruit``, ``cutlery``) of a small tableware category, None for the rest."""
+    return _KINDS.get(category)
 
 
 def _probability(value: Any, where: str) -> float:
@@ -51,6 +66,8 @@ class Capabilities:
     grasp_rates: Mapping[str, float] = field(default_factory=dict)
     carry_rates: Mapping[str, float] = field(default_factory=dict)
     carry_by_child: Mapping[tuple[str, str], float] = field(default_factory=dict)
+    carry_by_kind: Mapping[tuple[str, str], float] = field(default_factory=dict)  # (carrier, child kind)
+    grasp_by_kind: Mapping[str, float] = field(default_factory=dict)
     recalls: Mapping[str, float] = field(default_factory=dict)
     default_grasp: float = 1.0
     default_carry: float = 1.0
@@ -58,12 +75,17 @@ class Capabilities:
     provisional: bool = False
 
     def grasp(self, category: str) -> float:
-        return self.grasp_rates.get(category, self.default_grasp)
+        rate = self.grasp_rates.get(category)
+        if rate is None:
+            rate = self.grasp_by_kind.get(kind_of(category), self.default_grasp)
+        return rate
 
     def carry(self, category: str, child: str | None = None) -> float:
         """P(an object stably on one of ``category`` stays while it is carried); ``child``: that object's category."""
         if child is not None:
             rate = self.carry_by_child.get((category, child))
+            if rate is None:
+                rate = self.carry_by_kind.get((category, kind_of(child)))
             if rate is not None:
                 return rate
         return self.carry_rates.get(category, self.default_carry)
@@ -101,12 +123,25 @@ class Capabilities:
             for child, value in children.items():
                 rate = value.get("carry") if isinstance(value, Mapping) else value
                 by_child[(name, str(child))] = _probability(rate, f"{where}.carry_by_child.{child}")
+        # kind-level rates for categories the file does not list: the measured categories'
+        # grasp mean per kind, and per carrier the rate of each child kind (calibrated per kind,
+        # so every listed child of one kind has the same rate; the mean keeps hand-written files sane)
+        kind_grasps: dict[str, list[float]] = {}
+        for name, rate in grasp.items():
+            if kind_of(name) is not None:
+                kind_grasps.setdefault(kind_of(name), []).append(rate)
+        kind_carries: dict[tuple[str, str], list[float]] = {}
+        for (carrier, child), rate in by_child.items():
+            if kind_of(child) is not None:
+                kind_carries.setdefault((carrier, kind_of(child)), []).append(rate)
         recall_data = _read(recall_path)
         recalls = {n: _probability(v, f"categories.{n}") for n, v in recall_data["categories"].items()}
         return cls(
             grasp_rates=MappingProxyType(grasp),
             carry_rates=MappingProxyType(carry),
             carry_by_child=MappingProxyType(by_child),
+            carry_by_kind=MappingProxyType({k: sum(v) / len(v) for k, v in kind_carries.items()}),
+            grasp_by_kind=MappingProxyType({k: sum(v) / len(v) for k, v in kind_grasps.items()}),
             recalls=MappingProxyType(recalls),
             default_grasp=d_grasp,
             default_carry=d_carry,

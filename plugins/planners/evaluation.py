@@ -140,6 +140,9 @@ def _progress(enabled: bool) -> Callable[[str, int, int], None]:
     return report
 
 
+IDEAL_ROBOT_ROW = "hsrn_pomdp_ideal_robot"
+
+
 def evaluate(
     sources: dict[str, list[tuple[SceneGraph, SceneGraph]]],
     seed: int,
@@ -152,6 +155,10 @@ def evaluate(
         "traversal": TraversalPlanner(),
         "hsrn_greedy": HsrnGreedyPlanner(),
         "hsrn_pomdp": HsrnPomdpPlanner(success_rates_file=success_rates_file, recall_file=recall_file),
+        # the same planner with the robot the principle assumes (every grasp succeeds, whatever
+        # stably rests on the grasped object stays, the detector never misses): what is left of
+        # its misses is perception, the comparison the paper's principle-annotated chains allow
+        IDEAL_ROBOT_ROW: HsrnPomdpPlanner(ideal_robot=True),
     }
     ideal = HsrnPomdpPlanner(ideal_robot=True)
     levels = {}
@@ -309,6 +316,10 @@ def markdown_report(result: dict) -> str:
             ok = "/".join(_fmt(row[k]["task_success"]) for k in TASK_KINDS)
             lines.append(f"| {name} | " + " | ".join(excl) + f" | {devs} | {one} | {ok} |")
         lines.append("")
+        lines.append(f"{IDEAL_ROBOT_ROW}: hsrn_pomdp with the robot the principle assumes (every grasp succeeds, "
+                     "what stably rests on the grasped object stays, no missed detections), so it has no deviation "
+                     "tasks; its AR_w is the planner under perception noise alone.")
+        lines.append("")
         if data["tasks_with_missed_targets"]:
             lines.append(f"Tasks with a target the detector missed: {data['tasks_with_missed_targets']}.")
         if level == "none":
@@ -335,7 +346,7 @@ def markdown_report(result: dict) -> str:
 def svg_plot(result: dict, width: int = 720, height: int = 420) -> str:
     """AR_w against noise level, one line per planner and task type (no plotting dependency)."""
     levels = [lv for lv in result["levels"] if lv in NOISE_LEVELS]
-    colors = {"traversal": "#d62728", "hsrn_greedy": "#1f77b4", "hsrn_pomdp": "#2ca02c"}
+    colors = {"traversal": "#d62728", "hsrn_greedy": "#1f77b4", "hsrn_pomdp": "#2ca02c", IDEAL_ROBOT_ROW: "#9467bd"}
     dashes = {"ST": "", "MT": "6,3", "TC": "2,3"}
     left, right, top, bottom = 60, 170, 30, 50
     pw, ph = width - left - right, height - top - bottom
