@@ -47,6 +47,23 @@ def _candidate(kind="top_down", position=(0.3, 0.1, 0.03), opening=0.06):
     return GraspCandidate(np.array(position, dtype=float), rotation, rotation[:, 2], opening, kind, 0.0, 0.05)
 
 
+def test_a_body_grasp_closed_to_a_wall_is_not_a_hold():
+    # an apple grasp whose pads closed to 9.5 mm caught the wall of the bowl it lies in (the bowl
+    # went off to the bin instead); a banana at 36 mm is held even when its width was measured
+    # with the saucer under it
+    import dataclasses
+
+    from plugins.robots.sapien_ur5e.robot_plugin import holds_a_wall
+
+    apple = dataclasses.replace(_candidate(), object_width=0.07)
+    assert holds_a_wall(apple, 0.0095)
+    assert not holds_a_wall(apple, 0.065) and not holds_a_wall(apple, 0.001)  # body; nothing (another failure)
+    assert not holds_a_wall(dataclasses.replace(_candidate(), object_width=0.129), 0.036)
+    # rim pinches and cutlery hold thin things by design
+    assert not holds_a_wall(_candidate(kind="rim"), 0.006)
+    assert not holds_a_wall(_candidate(), 0.004)  # no body width: a utensil
+
+
 def test_a_retry_of_the_same_object_varies_the_grasp():
     from plugins.robots.sapien_ur5e.perception_grasp import PAD_HALF_LENGTH
     from plugins.robots.sapien_ur5e.robot_plugin import RETRY_VARIATIONS, _varied

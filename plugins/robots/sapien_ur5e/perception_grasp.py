@@ -52,6 +52,9 @@ class GraspCandidate:
     kind: str  # "top_down", "side" or "rim"
     support_z: float
     top_z: float
+    # the object's width between the jaws from the depth points (None where the jaws do not
+    # close on its body: rim pinch, cutlery); a body grasp that closes far tighter holds a wall
+    object_width: float | None = None
 
     def quaternion(self) -> np.ndarray:
         from .rotations import matrix_to_quat
@@ -149,7 +152,8 @@ def grasp_candidates(category: str, bbox, depth_mm: np.ndarray, intrinsics: np.n
         position = np.array([axis_xy[0], axis_xy[1], z])
         opening = min(MAX_STROKE, 2 * radius + 0.035)
         for sign in (1.0, -1.0):
-            candidates.append(GraspCandidate(position, _frame(to_object, sign * across), to_object, opening, "side", support_z, top_z))
+            candidates.append(GraspCandidate(position, _frame(to_object, sign * across), to_object, opening, "side", support_z, top_z,
+                                             object_width=2 * radius))
         return candidates
     down = np.array([0.0, 0.0, -1.0])
     if strategy == "rim":
@@ -208,7 +212,8 @@ def grasp_candidates(category: str, bbox, depth_mm: np.ndarray, intrinsics: np.n
         opening = min(MAX_STROKE, width + 0.04)
     position = np.array([centre_xy[0], centre_xy[1], z])
     for sign in (1.0, -1.0):
-        candidates.append(GraspCandidate(position, _frame(down, sign * short), down, opening, "top_down", support_z, top_z))
+        candidates.append(GraspCandidate(position, _frame(down, sign * short), down, opening, "top_down", support_z, top_z,
+                                         object_width=None if category in CUTLERY else width))
     return candidates
 
 

@@ -44,6 +44,12 @@ CARRY_HEIGHT = 0.22
 CARRY_SPEED_SCALE = 0.5
 HOLD_MIN_OPENING = 0.002  # m: jaws closed further than this hold nothing
 JAW_CLOSE_TARGET = -0.01  # per side; past closed keeps squeezing with the force limit
+# a top-down body grasp (fruit, bread) closed below this share of the object's measured width
+# and below the absolute limit holds a wall (a bowl's is 6 mm), not the body: the smallest fruit
+# body is about 30 mm, and the absolute limit keeps a width measured too large (the box takes in
+# the saucer under a banana) from calling a good grasp thin
+THIN_HOLD_SHARE = 0.4
+THIN_HOLD_MAX = 0.015
 # a retry of the same object does not repeat the pose that failed: per failed attempt the next
 # variation of the grasp, cycling (cutlery: along the utensil; other top-down grasps: the jaws
 # turned about the vertical and lower; rim and side grasps: other heights on the wall)
@@ -95,6 +101,12 @@ def _category_list(value: Any) -> list[str]:
 
 def _numpy(x) -> np.ndarray:
     return x.cpu().numpy() if hasattr(x, "cpu") else np.asarray(x)
+
+
+def holds_a_wall(candidate, closed: float) -> bool:
+    """Whether jaws closed to ``closed`` metres on ``candidate`` hold a thin wall, not its body."""
+    return (candidate.kind == "top_down" and candidate.object_width is not None
+            and HOLD_MIN_OPENING <= closed < min(THIN_HOLD_SHARE * candidate.object_width, THIN_HOLD_MAX))
 
 
 def _varied(candidate, category: str, attempt: int):
@@ -533,8 +545,10 @@ class SapienUR5eRobot(RobotPlugin):
                 raise GraspError(f"the object is {1000 * grasp.object_width:.0f} mm wide, more than the jaws open")
             rotation = grasp.rotation
             flipped = rotation @ np.diag([-1.0, -1.0, 1.0])  # the same grasp with the jaws swapped
+            body_width = None if grasp.approach == "rim" or action.category in CUTLERY else float(grasp.object_width)
             groups.append([GraspCandidate(np.asarray(grasp.position, float), r, rotation[:, 2], float(grasp.opening),
-                                          grasp.approach, float(grasp.measure.centre[2]), float(grasp.measure.top))
+                                          grasp.approach, float(grasp.measure.centre[2]), float(grasp.measure.top),
+                                          object_width=body_width)
                            for r in (rotation, flipped)])
             path_clear = grasp.path_clear
         except (GraspPoseError, GraspError, ValueError) as exc:
@@ -594,8 +608,17 @@ class SapienUR5eRobot(RobotPlugin):
         self._run(planner.plan_to_qpos(agent.arm_qpos(), q_pre))
         self._run(self._line(agent.arm_qpos(), candidate.pose()))
         self._jaws(JAW_CLOSE_TARGET)
-        detail["closed_opening"] = round(agent.gripper_opening(), 4)
-        if agent.gripper_opening() < HOLD_MIN_OPENING:
+        closed = agent.gripper_opening()
+        detail["closed_opening"] = round(closed, 4)
+        thin = holds_a_wall(candidate, closed)
+        if closed < HOLD_MIN_OPENING or thin:
+            if thin:
+                # a fruit's body cannot squeeze to a fraction of its width: the pads caught a thin
+                # wall, that of the bowl or plate it lies in, and lifting would take that along
+                detail["slip"] = (f"the jaws closed on something thin ({1000 * closed:.0f} mm for a "
+                                  f"{1000 * candidate.object_width:.0f} mm wide object): the wall of what it lies in")
+            # open before retreating: a thin handle wedged between the pads would come along
+            self._jaws(candidate.opening / 2)
             self._run(self._line(agent.arm_qpos(), candidate.offset(PREGRASP_DISTANCE)))
             return False
         p, q = candidate.pose()
@@ -606,6 +629,8 @@ class SapienUR5eRobot(RobotPlugin):
         detail["lifted_opening"] = round(agent.gripper_opening(), 4)
         if agent.gripper_opening() < HOLD_MIN_OPENING:
             detail["slip"] = "the object slipped out of the gripper during the lift"
+            # a knife wedged in the closed pads reads as nothing held: let go of it here, not over a bin
+            self._jaws(candidate.opening / 2)
             return False
         return True
 
