@@ -331,3 +331,17 @@ def test_step_record_uses_the_perceived_scene_and_chain_the_executive_leaves(tmp
     record = json.loads((steps / "robot_steps.jsonl").read_text().splitlines()[0])
     assert record["plan"]["chain"][0]["carries"] == [1]
     assert record["perceived_scene"]["relations"][0]["kind"] == "stable"
+
+
+def test_paired_time_saving_compares_only_tasks_both_planners_completed():
+    from plugins.robots.sapien_ur5e.episode_evaluation import _paired_saving
+
+    def ep(planner, seed, success, sim_s):
+        return {"task": "ST", "planner": planner, "seed": seed, "success": success, "sim_s": sim_s}
+
+    episodes = [ep("traversal", 0, True, 20.0), ep("hsrn_pomdp", 0, True, 15.0),
+                ep("traversal", 1, True, 30.0), ep("hsrn_pomdp", 1, False, 90.0),  # ours failed: left out
+                ep("traversal", 2, False, 80.0), ep("hsrn_pomdp", 2, True, 10.0)]  # baseline failed: left out
+    paired = _paired_saving(episodes, ["ST", "MT"], "hsrn_pomdp", "traversal")
+    assert paired["ST"]["scenes"] == 1 and paired["ST"]["percent"] == 25.0
+    assert "MT" not in paired and paired["mean"] == 25.0

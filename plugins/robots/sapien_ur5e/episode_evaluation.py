@@ -181,6 +181,28 @@ def _saving(table: dict, ours: str, baseline: str) -> dict:
     return out
 
 
+def _paired_saving(episodes: list[dict], tasks, ours: str, baseline: str) -> dict:
+    """Time saved on the scenes where both planners succeeded: the same task done both ways.
+
+    The plain saving compares means over every episode, so a failed episode (the grasp budget
+    used up) weighs in with whatever time it spent; this one compares completed tasks only.
+    """
+    out: dict = {}
+    for task in tasks:
+        done = {(e["planner"], e["seed"]): e["sim_s"] for e in episodes if e["task"] == task and e["success"]}
+        seeds = sorted(seed for planner, seed in done if planner == ours and (baseline, seed) in done)
+        if not seeds:
+            continue
+        a = float(np.mean([done[(ours, s)] for s in seeds]))
+        b = float(np.mean([done[(baseline, s)] for s in seeds]))
+        out[task] = {"scenes": len(seeds), "percent": round(100 * (1 - a / b), 2) if b > 0 else None,
+                     "mean_sim_s": {ours: round(a, 1), baseline: round(b, 1)}}
+    values = [v["percent"] for v in out.values() if v["percent"] is not None]
+    if values:
+        out["mean"] = round(float(np.mean(values)), 2)
+    return out
+
+
 def _plot(path: Path, table: dict, planners) -> None:
     import matplotlib
 
@@ -270,11 +292,13 @@ class EvalEpisodes(Command):
 
         table = _summarise(episodes, tasks, planners)
         saving = _saving(table, "hsrn_pomdp", "traversal")
+        paired = _paired_saving(episodes, tasks, "hsrn_pomdp", "traversal")
         peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
         result = {"perception": "oracle (PRIVILEGED: simulator ground truth through the noise model)", "noise": args.noise,
                   "scenes": args.scenes, "first_seed": args.seed,
                   "success_rates": str(args.success_rates) if args.success_rates else "planners' packaged file",
                   "objects": args.objects, "table": table, "time_saving_percent_vs_traversal": saving,
+                  "time_saving_on_scenes_both_completed": paired,
                   "wall_s": round(wall, 1), "episodes": len(episodes),
                   "wall_s_per_episode": round(wall / max(len(episodes), 1), 1), "peak_rss_mb": round(peak_mb, 1)}
         (args.out / "table3.json").write_text(json.dumps(result, indent=2))
@@ -290,6 +314,10 @@ class EvalEpisodes(Command):
                              f"{row['mean_sim_s']} | {row['mean_wall_s']} |")
         if saving:
             lines += ["", "Time saved by hsrn_pomdp vs traversal (%): " + ", ".join(f"{k} {v}" for k, v in saving.items())]
+        if paired:
+            cells = [f"{k} {v['percent']} ({v['scenes']} scenes)" for k, v in paired.items() if k != "mean"]
+            lines += ["", "On the scenes both completed (%): " + ", ".join(cells)
+                      + (f", mean {paired['mean']}" if "mean" in paired else "")]
         (args.out / "table3.md").write_text("\n".join(lines) + "\n")
         if table:
             _plot(args.out / "table3.png", table, planners)
