@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 from py_trees.common import Status
 
-from executive.messages import SceneGraph
+from executive.messages import Relation, SceneGraph, SceneObject
 from executive.nodes import parse_target_spec
 from executive.runner import executive_registry
 from executive.tree import load_tree
@@ -75,6 +75,36 @@ def test_nested_bowls_sharing_a_centre_are_told_apart_by_their_size(tracker):
     frame((1, "plate", [400, 200, 600, 400]), (2, "bowl", [245, 43, 380, 161]), (3, "bowl", [258, 53, 368, 151]))
     status, ids, _ = frame((5, "bowl", [257, 53, 368, 151]), (6, "bowl", [245, 42, 380, 161]), removed=[1])
     assert status is Status.SUCCESS and ids == [5]
+
+
+def test_plates_of_one_stack_are_told_apart_by_their_level_in_the_stack(tracker):
+    """Target: the middle plate of a three-plate stack.  A failed grasp dragged the top plate
+    partly off; the boxes of the middle and the top plate now fit either entry about equally
+    (the top plate's old box is even nearer the middle plate's new one), but the middle plate
+    still lies on one plate and the top one on two (an episode fetched the top plate instead)."""
+    def frame(boxes):
+        return tracker(SceneGraph.from_dict({"version": 1, "objects": [
+            {"id": i, "category": "plate", "bbox": b} for i, b in enumerate(boxes)], "relations": [
+            {"parent": 0, "child": 1, "kind": "stable"}, {"parent": 2, "child": 3, "kind": "stable"},
+            {"parent": 3, "child": 4, "kind": "stable"}]}), targets="3")
+
+    frame([[279, 172, 556, 438], [120, 17, 717, 589], [75, 257, 257, 453], [6, 209, 256, 452], [7, 210, 251, 447]])
+    status, ids, _ = frame([[279, 172, 556, 438], [283, 173, 553, 433], [10, 210, 249, 324], [7, 213, 255, 408],
+                            [25, 257, 277, 480]])
+    assert status is Status.SUCCESS and ids == [3]
+
+
+def test_stack_levels_count_the_objects_underneath_and_survive_cycles():
+    from executive.nodes.task_nodes import stack_levels
+
+    def graph(relations):
+        return SceneGraph(objects=tuple(SceneObject(i, "plate") for i in range(4)),
+                          relations=tuple(Relation(p, c, "stable") for p, c in relations), pair_probs=None)
+
+    assert stack_levels(graph([(0, 1), (1, 2), (0, 2)])) == {0: 0, 1: 1, 2: 2, 3: 0}
+    # a noisy most-likely SRT may hold a cycle: every level stays finite
+    levels = stack_levels(graph([(0, 1), (1, 2), (2, 0)]))
+    assert set(levels) == {0, 1, 2, 3} and max(levels.values()) <= 3
 
 
 def test_a_target_pushed_where_no_object_of_its_category_was_is_still_found(tracker):

@@ -74,12 +74,45 @@ def _size_change(entry: dict, obj) -> float:
     return abs(_diagonal(entry["bbox"]) - _diagonal(obj.bbox)) / max(_diagonal(entry["bbox"]), 1.0)
 
 
-def _pair(entries: list[dict], objects, limits) -> list[int | None]:
+STACK_LEVEL_WEIGHT = 0.1  # box diagonals one level of stack height weighs in the closest-pair order
+
+
+def stack_levels(scene: SceneGraph) -> dict[int, int]:
+    """Per object, how many objects lie under it: the longest chain of supporters in the scene's
+    relations (cycles, which a noisy most-likely SRT can hold, are cut)."""
+    parents: dict[int, list[int]] = {}
+    for r in scene.relations:
+        parents.setdefault(r.child, []).append(r.parent)
+    levels: dict[int, int] = {}
+
+    def level(obj_id: int, path: frozenset) -> int:
+        if obj_id in levels:
+            return levels[obj_id]
+        below = [level(p, path | {obj_id}) + 1 for p in parents.get(obj_id, ()) if p not in path]
+        levels[obj_id] = max(below, default=0)
+        return levels[obj_id]
+
+    for obj in scene.objects:
+        level(obj.id, frozenset())
+    return levels
+
+
+def _level_change(entry: dict, obj, levels: dict[int, int] | None) -> float:
+    if levels is None or entry.get("level") is None or obj.id not in levels:
+        return 0.0
+    return STACK_LEVEL_WEIGHT * abs(entry["level"] - levels[obj.id])
+
+
+def _pair(entries: list[dict], objects, limits, levels: dict[int, int] | None = None) -> list[int | None]:
     """One-to-one: per entry the id of an object of its category, closest pairs first, pass per limit.
 
     Closest counts the change of box size too: nested bowls share a centre, and only their
-    sizes tell the inner from the outer.  The limit applies to the centre distance alone (a
-    detector's box of one object can grow or shrink between frames).
+    sizes tell the inner from the outer.  It counts the change of stack level as well
+    (``levels``: objects under each object in this scene; entries remember theirs): plates of
+    one stack have nearly the same box, and a failed grasp that drags the top one off its place
+    leaves the boxes no help, but the middle plate still lies on one plate and the top one on
+    two.  The limit applies to the centre distance alone (a detector's box of one object can
+    grow or shrink between frames).
     """
     found: list[int | None] = [None] * len(entries)
     taken: set[int] = set()
@@ -91,7 +124,7 @@ def _pair(entries: list[dict], objects, limits) -> list[int | None]:
             for obj in objects:
                 if obj.category == entry["category"] and obj.id not in taken:
                     d = _distance(entry, obj)
-                    candidates.append((d + _size_change(entry, obj), d, index, obj.id))
+                    candidates.append((d + _size_change(entry, obj) + _level_change(entry, obj, levels), d, index, obj.id))
         for _, d, index, obj_id in sorted(candidates):
             if d > limit or found[index] is not None or obj_id in taken:
                 continue
@@ -114,13 +147,14 @@ def match_targets(memory: list[dict], scene: SceneGraph, max_shift: float = MAX_
     target that left with another object must not turn into the neighbour that was there all
     along), and the second pass leaves them too.  Each object matches at most one target.
     """
-    paired = _pair(list(memory) + list(others), scene.objects, (max_shift,))
+    levels = stack_levels(scene)
+    paired = _pair(list(memory) + list(others), scene.objects, (max_shift,), levels)
     found, stayed = paired[:len(memory)], {obj_id for obj_id in paired[len(memory):] if obj_id is not None}
     if all(obj_id is not None for obj_id in found):
         return found
     free = [obj for obj in scene.objects if obj.id not in found and obj.id not in stayed]
     missing = [index for index, obj_id in enumerate(found) if obj_id is None]
-    pushed = _pair([memory[index] for index in missing], free, (max_push,))
+    pushed = _pair([memory[index] for index in missing], free, (max_push,), levels)
     for index, obj_id in zip(missing, pushed):
         found[index] = obj_id
     return found
@@ -226,7 +260,7 @@ class UpdateTargets(SyncAction):
                         return self.fail(f"no {item!r} on the table; perception sees {', '.join(seen) or 'nothing'}")
                 for obj in matched:
                     if all(t["id"] != obj.id for t in targets):
-                        targets.append(_entry(obj))
+                        targets.append(_entry(obj, stack_levels(scene)))
             table, fetched, counts = None, [], []
         else:
             if isinstance(memory, dict):
@@ -247,6 +281,7 @@ class UpdateTargets(SyncAction):
                     counts = [{c: max(0, n - taken.count(c)) for c, n in frame.items()} for frame in counts]
             self.set_output("removed", [])  # ids of the previous scene: apply them once
         previous_ids = [t.get("id") for t in targets]
+        levels = stack_levels(scene)
         # the other objects seen on the table before: a target is none of them
         others = [o for o in table or () if o.get("id") is not None and o["id"] not in previous_ids]
         for target, obj_id in zip(targets, match_targets(targets, scene, others=others)):
@@ -254,7 +289,7 @@ class UpdateTargets(SyncAction):
                 target["missing"] = target.get("missing", 0) + 1
                 target["id"] = None
             else:
-                target.update(bbox=_box(scene.object(obj_id)), id=obj_id, missing=0)
+                target.update(bbox=_box(scene.object(obj_id)), id=obj_id, missing=0, level=levels.get(obj_id))
         if fetched and table is not None and counts:
             claimed = {t["id"] for t in targets if t["id"] is not None}
             # a remaining target seen again explains its own old entry on the table
@@ -265,7 +300,7 @@ class UpdateTargets(SyncAction):
             returned = find_returned(fetched, known, [o for o in scene.objects if o.id not in claimed], room)
             for obj_id in returned:
                 if obj_id is not None:
-                    targets.append(_entry(scene.object(obj_id)))
+                    targets.append(_entry(scene.object(obj_id), levels))
             fetched = [f for f, obj_id in zip(fetched, returned) if obj_id is None]
         fetched = [dict(f, age=f.get("age", 0) + 1) for f in fetched if f.get("age", 0) + 1 < max_missing]
         table = _follow_table(table or [], scene, max_missing)
@@ -282,8 +317,8 @@ class UpdateTargets(SyncAction):
         return Status.SUCCESS
 
 
-def _entry(obj) -> dict:
-    return {"category": obj.category, "bbox": _box(obj), "id": obj.id, "missing": 0}
+def _entry(obj, levels: dict[int, int]) -> dict:
+    return {"category": obj.category, "bbox": _box(obj), "id": obj.id, "missing": 0, "level": levels.get(obj.id)}
 
 
 def _count(scene: SceneGraph) -> dict[str, int]:
@@ -296,10 +331,11 @@ def _count(scene: SceneGraph) -> dict[str, int]:
 def _follow_table(table: list[dict], scene: SceneGraph, max_missing: int) -> list[dict]:
     """The objects on the table after this frame: every object in sight, and those known before
     that this frame missed, for fewer than ``max_missing`` frames in a row (detections flicker)."""
-    seen = _pair(table, scene.objects, (MAX_SHIFT,))
+    levels = stack_levels(scene)
+    seen = _pair(table, scene.objects, (MAX_SHIFT,), levels)
     kept = [dict(o, id=None, missing=o.get("missing", 0) + 1)
             for o, obj_id in zip(table, seen) if obj_id is None and o.get("missing", 0) + 1 < max_missing]
-    return [_entry(obj) for obj in scene.objects] + kept
+    return [_entry(obj, levels) for obj in scene.objects] + kept
 
 
 def _box(obj) -> list | None:
