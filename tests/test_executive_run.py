@@ -105,12 +105,17 @@ def embedded_doubles(robot=None, planner=None) -> PluginSet:
     return PluginSet.start({kind: type(p).__name__ for kind, p in instances.items()}, instances=instances)
 
 
-def test_clear_table_in_process_empties_the_table():
-    robot = TableRobot()
-    with embedded_doubles(robot=robot) as plugins:
+def clear_table_in_process(robot=None, planner=None) -> None:
+    """Run trees/clear_table.xml on the embedded doubles until it succeeds."""
+    with embedded_doubles(robot=robot, planner=planner) as plugins:
         tree = load_tree(str(REPO / "trees/clear_table.xml"), executive_registry(), context={"plugins": plugins},
                          inputs={"seed": 0, "max_grasps": 20, "targets": None})
         assert tree.tick_until_done(period_s=0.002, timeout_s=60) is Status.SUCCESS
+
+
+def test_clear_table_in_process_empties_the_table():
+    robot = TableRobot()
+    clear_table_in_process(robot=robot)
     assert robot.scene.objects == ()
     assert len(robot.grasps) == 5
 
@@ -132,10 +137,7 @@ class TaskCountingPlanner(LeafFirstPlanner):
 
 def test_task_trees_tell_the_planner_once_that_a_task_begins():
     planner = TaskCountingPlanner()
-    with embedded_doubles(planner=planner) as plugins:
-        tree = load_tree(str(REPO / "trees/clear_table.xml"), executive_registry(), context={"plugins": plugins},
-                         inputs={"seed": 0, "max_grasps": 20, "targets": None})
-        assert tree.tick_until_done(period_s=0.002, timeout_s=60) is Status.SUCCESS
+    clear_table_in_process(planner=planner)
     assert planner.calls[0] == "begin_task"
     assert planner.calls.count("begin_task") == 1 and planner.calls.count("plan") >= 5
 
