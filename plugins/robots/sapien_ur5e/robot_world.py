@@ -23,9 +23,11 @@ from .tableware import CUTLERY, make_object
 __all__ = ["ROBOT_ENV_ID", "AREAS", "BIN_HALF_SIZE", "BIN_TOP_Z", "DiningTableUR5eEnv", "isolated_plan", "area_of"]
 
 ROBOT_ENV_ID = "DiningTableUR5e-v1"
-# bin centres (x, y); beside the robot, out of the wrist camera's view at the observation pose
-AREAS = {"target": (-0.60, 0.45), "non_target": (-0.60, -0.45)}
-BIN_HALF_SIZE = (0.12, 0.12, 0.06)
+# bin centres (x, y); beside the robot, out of the wrist camera's view at the observation pose.
+# 300 mm square: the largest plate (286 mm) lands flat inside (a 240 mm bin made a released plate
+# land on its wall and slide out to the floor)
+AREAS = {"target": (-0.64, 0.45), "non_target": (-0.64, -0.45)}
+BIN_HALF_SIZE = (0.15, 0.15, 0.06)
 BIN_TOP_Z = -0.06  # the rim sits below the table top: objects drop in from the carry height
 _WALL = 0.01
 
