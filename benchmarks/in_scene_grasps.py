@@ -8,7 +8,9 @@ Table III's generator (3-6 objects, seeds as given) and each object of the given
 scene is reset and that object grasped into the target area, carrying what stably rests on it
 (the robot's perception-based grasp; the box is the object's visible box).  Prints one line per
 grasp (what it lies on and what lies on it, the grasp kind, the result, what left the table) and
-the successes per category, and how many of them took only the object and what rests on it;
+the successes the robot reported per category, and how many of them took exactly the object and
+what rests on it (not more, as the outer bowl of a nest, and not less, as the bowl alone off the
+plate that was grasped);
 ``--out`` writes the same as JSON.
 """
 
@@ -58,18 +60,21 @@ def main() -> int:
                 }
                 # a success that took more than the object and its load (the outer bowl of a nest)
                 asked = {robot.object_name(k) for k in (obj_id, *carries)}
+                # a reported success can still be the wrong thing: the outer bowl of a nest taken
+                # along, or only the bowl lifted off the plate that was to be grasped
                 record["took_more"] = sorted(set(result.moved) - asked)
+                record["left_behind"] = sorted(asked - set(result.moved))
                 records.append(record)
                 total = totals.setdefault(obj.category, [0, 0, 0])
                 total[0] += int(result.success)
-                total[1] += int(result.success and not record["took_more"])
+                total[1] += int(result.success and not record["took_more"] and not record["left_behind"])
                 total[2] += 1
                 print(f"[{time.monotonic() - started:6.1f} s] scene {seed} {obj.category}#{obj_id} on {record['on']} "
                       f"under {record['under']}: {'ok' if result.success else result.failure_reason}; "
                       f"moved {record['moved']}", file=sys.stderr, flush=True)
     finally:
         robot.close()
-    summary = {c: f"{s}/{n} ({clean} took only what was asked)" for c, (s, clean, n) in sorted(totals.items())}
+    summary = {c: f"{s}/{n} reported ({clean} took exactly the object and its load)" for c, (s, clean, n) in sorted(totals.items())}
     print(json.dumps({"seeds": f"{first}-{last}", "successes": summary}))
     if args.out is not None:
         args.out.write_text(json.dumps({"seeds": f"{first}-{last}", "successes": summary, "grasps": records}, indent=1)
