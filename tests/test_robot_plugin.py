@@ -345,3 +345,43 @@ def test_paired_time_saving_compares_only_tasks_both_planners_completed():
     paired = _paired_saving(episodes, ["ST", "MT"], "hsrn_pomdp", "traversal")
     assert paired["ST"]["scenes"] == 1 and paired["ST"]["percent"] == 25.0
     assert "MT" not in paired and paired["mean"] == 25.0
+
+
+def test_carry_calibration_counts_only_lifts_of_the_supporter_itself(monkeypatch):
+    # a plate stack: the pads held the top plate's wall and lifted it alone, and the robot
+    # reported success; that is no carry of the stack (it was counted as one, 7/7)
+    from executive.messages import Relation, SceneObject
+    from plugins.robots.sapien_ur5e import calibration, robot_plugin
+
+    class StackRobot:
+        made: list = []
+
+        def __init__(self, **options):
+            self.placements, self.grasped = {}, []
+            self.made.append(self)
+
+        def reset(self, spec):
+            self.placements = {}
+
+        def observe(self):
+            return None
+
+        def ground_truth(self):
+            # the top plate first: the bottom one is the supporter whatever the order
+            return SceneGraph(objects=(SceneObject(1, "plate", 1.0, (0, 0, 9, 9)), SceneObject(0, "plate", 1.0, (0, 0, 9, 9))),
+                              relations=(Relation(0, 1, "stable"),))
+
+        def execute(self, action):
+            self.grasped.append(action.object)
+            self.placements = {1: "target"}  # only the child left the table
+            return GraspResult(success=True, duration_s=7.0, moved=("obj01_plate",))
+
+        def close(self):
+            pass
+
+    monkeypatch.setattr(robot_plugin, "SapienUR5eRobot", StackRobot)
+    result = calibration.measure_carry([("plate", "plate")], trials=3, seed=0, progress=None)
+    entry = result["plate"]["kinds"]["plate"]
+    assert entry["trials"] == 3 and entry["lifts"] == 0 and entry["stays"] == 0
+    assert entry["outcomes"] == {"the supporter stayed: only its child was lifted": 3}
+    assert StackRobot.made[0].grasped == [0, 0, 0]  # the bottom plate, carrying the top one

@@ -137,7 +137,9 @@ def measure_carry(setups, trials: int, seed: int, image_size=(640, 480), progres
                 robot.observe()
                 truth = robot.ground_truth()
                 entry["trials"] += 1
-                base = next((o for o in truth.objects if o.category == supporter), None)
+                # the bottom object of the supporter's category: a plate stack has two plates
+                base = next((o for o in truth.objects if o.category == supporter
+                             and not any(r.child == o.id for r in truth.relations)), None)
                 children = [] if base is None else [r.child for r in truth.relations if r.parent == base.id and r.kind == "stable"]
                 if base is None or not children:
                     count("the child did not settle stably on the supporter")
@@ -146,6 +148,11 @@ def measure_carry(setups, trials: int, seed: int, image_size=(640, 480), progres
                                                    destination="target", carries=tuple(children)))
                 if not result.success:
                     count("grasp failed: " + (result.failure_reason or "unknown").split(":")[0])
+                    continue
+                if base.id not in robot.placements:
+                    # a reported success that lifted only the child (the pads held the top
+                    # plate's wall, or the bowl's): the supporter was not carried at all
+                    count("the supporter stayed: only its child was lifted")
                     continue
                 entry["lifts"] += 1
                 if all(robot.placements.get(c) == "target" for c in children):
