@@ -382,6 +382,6 @@ def test_carry_calibration_counts_only_lifts_of_the_supporter_itself(monkeypatch
     monkeypatch.setattr(robot_plugin, "SapienUR5eRobot", StackRobot)
     result = calibration.measure_carry([("plate", "plate")], trials=3, seed=0, progress=None)
     entry = result["plate"]["kinds"]["plate"]
-    assert entry["trials"] == 3 and entry["lifts"] == 0 and entry["stays"] == 0
+    assert entry["trials"] == 3 and entry["lifts"] == 3 and entry["stays"] == 0  # three failed carries
     assert entry["outcomes"] == {"the supporter stayed: only its child was lifted": 3}
     assert StackRobot.made[0].grasped == [0, 0, 0]  # the bottom plate, carrying the top one

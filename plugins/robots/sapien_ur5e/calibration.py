@@ -16,8 +16,9 @@ cutlery, fruit or a bowl in a bowl; cutlery in a mug or cup; a cup on a saucer; 
 drawn among the group's categories) at a seeded place and heading, lets it settle, checks in
 the physics labels that the child really rests stably on the supporter, and grasps the
 supporter (the perception-based grasp, the action carrying the child) into the target area.
-A group's rate = share of the successful lifts after which the child lies in the target area
-as well; it is written as ``carry_by_child`` for each category of the group, the supporter's
+A group's rate = share of the successful lifts after which the supporter and the child both lie
+in the target area (a grasp the robot reports successful that lifted only the child, the pads
+having caught its wall, is a lift whose carry failed: the stack did not arrive together); it is written as ``carry_by_child`` for each category of the group, the supporter's
 ``carry`` is its share pooled over its groups (used for children of other categories), and the
 default carry is the share pooled over everything.  Categories that support nothing in the
 scenes carry no ``carry`` entry and fall back to that default.  ``--carry-only FILE`` measures
@@ -149,12 +150,13 @@ def measure_carry(setups, trials: int, seed: int, image_size=(640, 480), progres
                 if not result.success:
                     count("grasp failed: " + (result.failure_reason or "unknown").split(":")[0])
                     continue
+                entry["lifts"] += 1
                 if base.id not in robot.placements:
                     # a reported success that lifted only the child (the pads held the top
-                    # plate's wall, or the bowl's): the supporter was not carried at all
+                    # plate's wall, or the bowl's): the stack did not arrive together, which is
+                    # what the carry rate stands for, so it counts as a carry that failed
                     count("the supporter stayed: only its child was lifted")
                     continue
-                entry["lifts"] += 1
                 if all(robot.placements.get(c) == "target" for c in children):
                     entry["stays"] += 1
                     count("the child stayed on")
@@ -216,7 +218,8 @@ def write_rates_file(path: Path, results: dict, trials: int, seed: int, wall_s: 
         "fields": {
             "grasp": "measured successes / trials (at least 0.5 / trials, so a probability stays positive)",
             "carry": ("probability that an object stably supported by one of this category stays on it while carried: "
-                      "carry_stays / carry_lifts (successful lifts of the supporter with a child on it; at least "
+                      "carry_stays / carry_lifts (reported successful grasps of the supporter with a child on it, "
+                      "including those that lifted only the child; stays: both arrived; at least "
                       "0.5 / carry_lifts; the default's pooled share where no lift succeeded)"),
             "carry_by_child": ("the same per category of the carried object, measured per kind of child (fruit, "
                                "cutlery, a bowl, a plate, a cup); other children use 'carry'"),
@@ -263,7 +266,7 @@ def _carry_table(carry: dict, data: dict) -> str:
         rows.append(f"| {name} | **pooled** | {pooled['stays']}/{pooled['lifts']} | {data['categories'][name]['carry']:.2f} | "
                     f"{pooled['trials']} | |")
     return ("\n## Carry rates\n\nThe supporter grasped with a child on it; carry = share of the successful lifts "
-            f"after which the child arrived too (default, pooled over everything: {data['default']['carry']:.2f}).\n\n"
+            f"(a lift of the child alone included) after which supporter and child arrived together (default, pooled over everything: {data['default']['carry']:.2f}).\n\n"
             "| supporter | child | child stayed / lifts | carry | trials | outcomes |\n|---|---|---|---|---|---|\n"
             + "\n".join(rows) + "\n")
 
