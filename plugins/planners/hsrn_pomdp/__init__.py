@@ -65,8 +65,9 @@ Ours (the paper leaves these open):
   0.67, the rest weak) after every earlier look said ~1.0; the -20 accident on the weak share
   puts the carry threshold near P(np) 0.65, so the planner grasped the child apart, while
   hsrn_greedy's argmax carried it.  Tracked, the earlier looks carry the decision: 98.00 on seed
-  0 (``executive eval planners``); the numbers do not move for persistence 0.9-1.0 or an evidence
-  weight of 0.5.  The looks of the noise model are independent given the scene; a real camera
+  0 (``executive eval planners``, same capability file); the numbers do not move for persistence
+  0.9-1.0 or an evidence weight of 0.5.  With the re-measured carry rates (more stacks are
+  deviation tasks) it is 100.00 against hsrn_greedy's 98.31.  The looks of the noise model are independent given the scene; a real camera
   re-imaging an unchanged pair from the same pose is not, which is what ``evidence_weight`` < 1
   is for.
 """
