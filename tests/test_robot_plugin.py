@@ -385,3 +385,15 @@ def test_carry_calibration_counts_only_lifts_of_the_supporter_itself(monkeypatch
     assert entry["trials"] == 3 and entry["lifts"] == 3 and entry["stays"] == 0  # three failed carries
     assert entry["outcomes"] == {"the supporter stayed: only its child was lifted": 3}
     assert StackRobot.made[0].grasped == [0, 0, 0]  # the bottom plate, carrying the top one
+
+
+def test_a_calibration_where_no_carry_kept_its_child_still_writes_valid_rates(tmp_path):
+    from plugins.planners.capabilities import Capabilities
+    from plugins.robots.sapien_ur5e.calibration import write_rates_file
+
+    results = {"saucer": {"trials": 2, "successes": 0, "durations_s": [], "failures": {}}}
+    carry = {"saucer": {"trials": 2, "lifts": 2, "stays": 0, "outcomes": {},
+                        "kinds": {"cup": {"trials": 2, "lifts": 2, "stays": 0, "outcomes": {}, "children": ["cup"]}}}}
+    write_rates_file(tmp_path / "rates.json", results, trials=2, seed=0, wall_s=1.0, carry=carry, carry_trials=2)
+    caps = Capabilities.load(tmp_path / "rates.json")
+    assert caps.default_carry == 0.25 and caps.carry("saucer", "cup") == 0.25 and caps.grasp("saucer") == 0.25

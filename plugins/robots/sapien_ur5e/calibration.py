@@ -187,7 +187,8 @@ def write_rates_file(path: Path, results: dict, trials: int, seed: int, wall_s: 
         categories[name] = {"grasp": round(max(rate, 0.5 / n), 4), "successes": entry["successes"], "trials": entry["trials"]}
     lifts = sum(e["lifts"] for e in carry.values())
     stays = sum(e["stays"] for e in carry.values())
-    default_carry = round(stays / lifts, 4) if lifts else 0.5
+    # floored like every rate: no lift kept its child (a lift of the child alone fails the carry)
+    default_carry = round(max(stays / lifts, 0.5 / lifts), 4) if lifts else 0.5
     for name, entry in carry.items():
         row = categories.setdefault(name, {})
         # no successful lift says nothing about carrying: the pooled share stands in
@@ -224,7 +225,7 @@ def write_rates_file(path: Path, results: dict, trials: int, seed: int, wall_s: 
             "carry_by_child": ("the same per category of the carried object, measured per kind of child (fruit, "
                                "cutlery, a bowl, a plate, a cup); other children use 'carry'"),
         },
-        "default": {"grasp": round(hits / total, 4) if total else 0.85, "carry": default_carry,
+        "default": {"grasp": round(max(hits / total, 0.5 / total), 4) if total else 0.85, "carry": default_carry,
                     "carry_lifts": lifts, "carry_stays": stays},
         "categories": categories,
     }
