@@ -397,3 +397,14 @@ def test_a_calibration_where_no_carry_kept_its_child_still_writes_valid_rates(tm
     write_rates_file(tmp_path / "rates.json", results, trials=2, seed=0, wall_s=1.0, carry=carry, carry_trials=2)
     caps = Capabilities.load(tmp_path / "rates.json")
     assert caps.default_carry == 0.25 and caps.carry("saucer", "cup") == 0.25 and caps.grasp("saucer") == 0.25
+
+
+def test_a_success_that_put_a_non_target_with_the_targets_is_not_clean():
+    from plugins.robots.sapien_ur5e.episode_evaluation import _summarise
+
+    def ep(success, misplaced):
+        return {"task": "MT", "planner": "traversal", "seed": 0, "success": success, "grasps": 3, "sim_s": 20.0,
+                "wall_s": 5.0, "non_targets_in_target_area": misplaced}
+
+    row = _summarise([ep(True, 0), ep(True, 2), ep(False, 0)], ["MT"], ["traversal"])["MT"]["traversal"]
+    assert row["successes"] == 2 and row["clean_successes"] == 1 and row["episodes"] == 3

@@ -164,6 +164,9 @@ def _summarise(episodes: list[dict], tasks, planners) -> dict:
                 "episodes": len(rows),
                 "successes": sum(e["success"] for e in rows),
                 "success_rate": round(sum(e["success"] for e in rows) / len(rows), 3),
+                # the targets delivered and nothing else put with them (a non-target carried along
+                # into the target area, say the outer bowl of a nest, spoils the task for a person)
+                "clean_successes": sum(e["success"] and not e.get("non_targets_in_target_area") for e in rows),
                 "mean_grasps": round(float(np.mean([e["grasps"] or 0 for e in rows])), 2),
                 "mean_sim_s": round(float(np.mean([e["sim_s"] for e in rows])), 1),
                 "mean_wall_s": round(float(np.mean([e["wall_s"] for e in rows])), 1),
@@ -307,11 +310,15 @@ class EvalEpisodes(Command):
                  f"{args.scenes} scenes of {args.objects} objects from seed {args.seed}; HSRN success rates: "
                  f"{result['success_rates']}; wall time {wall:.0f} s ({result['wall_s_per_episode']} s per episode), "
                  f"peak RSS {peak_mb:.0f} MB.", "",
-                 "| task | planner | success | mean grasps | mean time (sim s) | mean wall s |", "|---|---|---|---|---|---|"]
+                 "| task | planner | success | clean success | mean grasps | mean time (sim s) | mean wall s |",
+                 "|---|---|---|---|---|---|---|"]
         for task, by_planner in table.items():
             for planner, row in by_planner.items():
-                lines.append(f"| {task} | {planner} | {row['successes']}/{row['episodes']} | {row['mean_grasps']} | "
+                lines.append(f"| {task} | {planner} | {row['successes']}/{row['episodes']} | "
+                             f"{row['clean_successes']}/{row['episodes']} | {row['mean_grasps']} | "
                              f"{row['mean_sim_s']} | {row['mean_wall_s']} |")
+        lines += ["", "Success: every target in the target area and the tree reports success; clean success: and no "
+                  "non-target in the target area."]
         if saving:
             lines += ["", "Time saved by hsrn_pomdp vs traversal (%): " + ", ".join(f"{k} {v}" for k, v in saving.items())]
         if paired:
