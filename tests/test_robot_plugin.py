@@ -408,3 +408,17 @@ def test_a_success_that_put_a_non_target_with_the_targets_is_not_clean():
 
     row = _summarise([ep(True, 0), ep(True, 2), ep(False, 0)], ["MT"], ["traversal"])["MT"]["traversal"]
     assert row["successes"] == 2 and row["clean_successes"] == 1 and row["episodes"] == 3
+
+
+def test_failed_episodes_are_listed_with_their_cause():
+    from plugins.robots.sapien_ur5e.episode_evaluation import failure_cause
+
+    budget = {"seed": 3, "task": "ST", "planner": "hsrn_pomdp", "grasps": 15, "status": "FAILURE", "placements": {},
+              "objects": {"3": "obj03_saucer"},
+              "failures": ["ExecuteGrasp: grasp of object 3 failed: the gripper closed on nothing",
+                           "GraspBudgetLeft: grasp guard: 15 of at most 15 grasps used and the task is not done"]}
+    assert failure_cause(budget) == ("scene 3 ST hsrn_pomdp (15 grasps): grasp budget used up; before: "
+                                     "ExecuteGrasp: grasp of object 3 failed: the gripper closed on nothing [obj03_saucer]")
+    dropped = {"seed": 1, "task": "ST", "planner": "traversal", "grasps": 2, "status": "SUCCESS", "failures": [],
+               "placements": {"obj00_plate": "dropped", "obj01_plate": "non_target"}}
+    assert "not every target" in failure_cause(dropped) and "obj00_plate" in failure_cause(dropped)

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 import time
 from pathlib import Path
@@ -131,6 +132,7 @@ def run_episode(bus: EpisodeBus, planner: str, task: str, targets, seed: int, ma
         "status": status.name, "success": bool(status.name == "SUCCESS" and fetched),
         "grasps": grasps, "sim_s": round(robot.sim_time - robot.episode_start, 3), "wall_s": round(wall, 2),
         "placements": {robot.object_name(k): v for k, v in placed.items()},
+        "objects": {str(k): robot.object_name(k) for k in robot.episode_objects},
         "non_targets_in_target_area": sum(1 for k, v in placed.items() if v == "target" and k not in truth_ids),
         "failures": failures[-3:],
     }
@@ -182,6 +184,23 @@ def _saving(table: dict, ours: str, baseline: str) -> dict:
     if out:
         out["mean"] = round(float(np.mean(list(out.values()))), 2)
     return out
+
+
+def failure_cause(episode: dict) -> str:
+    """One line for a failed episode: which, and why (the tree's last failure, or what was not delivered)."""
+    head = f"scene {episode['seed']} {episode['task']} {episode['planner']} ({episode['grasps']} grasps)"
+    if episode["status"] != "SUCCESS":
+        reason = episode["failures"][-1] if episode["failures"] else "no failure recorded"
+        # the guard's message repeats up the tree; the grasp or tracking failure before it says why
+        specific = [f for f in episode["failures"] if not f.startswith("GraspBudgetLeft")]
+        if specific and reason.startswith("GraspBudgetLeft"):
+            reason = f"grasp budget used up; before: {specific[-1]}"
+        # name the object a grasp failure is about (ids are the scene's, names say the category)
+        match = re.search(r"object (\d+)", reason)
+        name = episode.get("objects", {}).get(match.group(1)) if match else None
+        return f"{head}: {reason}" + (f" [{name}]" if name else "")
+    names = {k: v for k, v in episode["placements"].items() if v != "target"}
+    return f"{head}: the tree finished, but not every target is in the target area (placed: {names or 'nothing'})"
 
 
 def _paired_saving(episodes: list[dict], tasks, ours: str, baseline: str) -> dict:
@@ -325,6 +344,9 @@ class EvalEpisodes(Command):
             cells = [f"{k} {v['percent']} ({v['scenes']} scenes)" for k, v in paired.items() if k != "mean"]
             lines += ["", "On the scenes both completed (%): " + ", ".join(cells)
                       + (f", mean {paired['mean']}" if "mean" in paired else "")]
+        failed = [e for e in episodes if not e["success"]]
+        if failed:
+            lines += ["", "## Failed episodes", ""] + [f"- {failure_cause(e)}" for e in failed]
         (args.out / "table3.md").write_text("\n".join(lines) + "\n")
         if table:
             _plot(args.out / "table3.png", table, planners)
