@@ -134,7 +134,8 @@ def _pair(entries: list[dict], objects, limits, levels: dict[int, int] | None = 
 
 
 def match_targets(memory: list[dict], scene: SceneGraph, max_shift: float = MAX_SHIFT,
-                  max_push: float = MAX_PUSH, others: Sequence[dict] = ()) -> list[int | None]:
+                  max_push: float = MAX_PUSH, others: Sequence[dict] = (),
+                  levels: dict[int, int] | None = None) -> list[int | None]:
     """Find remembered targets in a new scene; returns the matched object id per target (or None).
 
     First pass: same category, box centre moved by at most ``max_shift`` of the target's box
@@ -146,8 +147,10 @@ def match_targets(memory: list[dict], scene: SceneGraph, max_shift: float = MAX_
     object still where one of them was is that one, not a target that left its box nearby (a
     target that left with another object must not turn into the neighbour that was there all
     along), and the second pass leaves them too.  Each object matches at most one target.
+    ``levels``: :func:`stack_levels` of ``scene``, when the caller has them already.
     """
-    levels = stack_levels(scene)
+    if levels is None:
+        levels = stack_levels(scene)
     paired = _pair(list(memory) + list(others), scene.objects, (max_shift,), levels)
     found, stayed = paired[:len(memory)], {obj_id for obj_id in paired[len(memory):] if obj_id is not None}
     if all(obj_id is not None for obj_id in found):
@@ -244,6 +247,7 @@ class UpdateTargets(SyncAction):
             return Status.SUCCESS
         max_missing = self.get_input("max_missing")
         memory = self.get_input("memory")
+        levels = stack_levels(scene)
         table: list[dict] | None
         counts: list[dict[str, int]]  # objects per category in each of the last frames, less those taken since
         if memory is None:
@@ -260,7 +264,7 @@ class UpdateTargets(SyncAction):
                         return self.fail(f"no {item!r} on the table; perception sees {', '.join(seen) or 'nothing'}")
                 for obj in matched:
                     if all(t["id"] != obj.id for t in targets):
-                        targets.append(_entry(obj, stack_levels(scene)))
+                        targets.append(_entry(obj, levels))
             table, fetched, counts = None, [], []
         else:
             if isinstance(memory, dict):
@@ -281,10 +285,9 @@ class UpdateTargets(SyncAction):
                     counts = [{c: max(0, n - taken.count(c)) for c, n in frame.items()} for frame in counts]
             self.set_output("removed", [])  # ids of the previous scene: apply them once
         previous_ids = [t.get("id") for t in targets]
-        levels = stack_levels(scene)
         # the other objects seen on the table before: a target is none of them
         others = [o for o in table or () if o.get("id") is not None and o["id"] not in previous_ids]
-        for target, obj_id in zip(targets, match_targets(targets, scene, others=others)):
+        for target, obj_id in zip(targets, match_targets(targets, scene, others=others, levels=levels)):
             if obj_id is None:
                 target["missing"] = target.get("missing", 0) + 1
                 target["id"] = None
@@ -303,7 +306,7 @@ class UpdateTargets(SyncAction):
                     targets.append(_entry(scene.object(obj_id), levels))
             fetched = [f for f, obj_id in zip(fetched, returned) if obj_id is None]
         fetched = [dict(f, age=f.get("age", 0) + 1) for f in fetched if f.get("age", 0) + 1 < max_missing]
-        table = _follow_table(table or [], scene, max_missing)
+        table = _follow_table(table or [], scene, max_missing, levels)
         counts = (counts + [_count(scene)])[-max(max_missing, 1):]
         self.set_output("memory", {"targets": targets, "table": table, "counts": counts, "fetched": fetched})
         lost = [t for t in targets if t["missing"] >= max_missing]
@@ -328,10 +331,10 @@ def _count(scene: SceneGraph) -> dict[str, int]:
     return counts
 
 
-def _follow_table(table: list[dict], scene: SceneGraph, max_missing: int) -> list[dict]:
+def _follow_table(table: list[dict], scene: SceneGraph, max_missing: int, levels: dict[int, int]) -> list[dict]:
     """The objects on the table after this frame: every object in sight, and those known before
-    that this frame missed, for fewer than ``max_missing`` frames in a row (detections flicker)."""
-    levels = stack_levels(scene)
+    that this frame missed, for fewer than ``max_missing`` frames in a row (detections flicker);
+    ``levels``: :func:`stack_levels` of ``scene``."""
     seen = _pair(table, scene.objects, (MAX_SHIFT,), levels)
     kept = [dict(o, id=None, missing=o.get("missing", 0) + 1)
             for o, obj_id in zip(table, seen) if obj_id is None and o.get("missing", 0) + 1 < max_missing]

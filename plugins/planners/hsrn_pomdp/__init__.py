@@ -67,9 +67,9 @@ Ours (the paper leaves these open):
   hsrn_greedy's argmax carried it.  Tracked, the earlier looks carry the decision: 98.00 on seed
   0 (``executive eval planners``, same capability file); the numbers do not move for persistence
   0.9-1.0 or an evidence weight of 0.5.  With the re-measured carry rates (more stacks are
-  deviation tasks) it is 100.00 against hsrn_greedy's 98.31.  The looks of the noise model are independent given the scene; a real camera
-  re-imaging an unchanged pair from the same pose is not, which is what ``evidence_weight`` < 1
-  is for.
+  deviation tasks) it is 100.00 against hsrn_greedy's 98.31.  The looks of the noise model are
+  independent given the scene; a real camera re-imaging an unchanged pair from the same pose is
+  not, which is what ``evidence_weight`` < 1 is for.
 """
 
 from __future__ import annotations
@@ -209,7 +209,7 @@ class HsrnPomdpPlanner(SrtPlanner):
 
 
 def _flag(value) -> bool:
-    """A boolean option, also as the strings plugin options arrive in (``-o planner.track_belief=false``)."""
+    """A boolean option; strings too (``"false"``), for callers that pass option values unparsed."""
     if isinstance(value, str):
         if value.lower() in ("1", "true", "yes", "on"):
             return True

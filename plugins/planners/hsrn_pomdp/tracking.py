@@ -16,9 +16,10 @@ Ours (the paper does not give T or O for the relations):
   ``evidence_weight`` (0-1] tempers each look (1: looks independent given the state, as the
   paper's Bayes update assumes; below 1 counts a look as less than one independent
   observation, for a camera that re-images an unchanged pair from the same pose).
-- Identity: an object is the same across looks when it keeps its id and category (the oracle
-  and the ground-truth channel keep ids; a detector that renumbers objects per frame breaks the
-  identity check, and its pairs then simply start afresh).  Presence is not tracked: each look's
+- Identity: an object is the same across looks when it keeps its id and category and its box
+  stays put (the oracle and the ground-truth channel keep ids; with a detector that renumbers
+  objects per frame, an id now on another object of the same category in about the same place
+  would be taken for the same object).  Presence is not tracked: each look's
   detection score stands, because the closed loop already looks again for what it missed.
 - A task boundary (``reset``) forgets everything; the task trees call it through the planner's
   ``begin_task`` verb.

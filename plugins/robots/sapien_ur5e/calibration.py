@@ -18,7 +18,8 @@ the physics labels that the child really rests stably on the supporter, and gras
 supporter (the perception-based grasp, the action carrying the child) into the target area.
 A group's rate = share of the successful lifts after which the supporter and the child both lie
 in the target area (a grasp the robot reports successful that lifted only the child, the pads
-having caught its wall, is a lift whose carry failed: the stack did not arrive together); it is written as ``carry_by_child`` for each category of the group, the supporter's
+having caught its wall, is a lift whose carry failed: the stack did not arrive together); it is
+written as ``carry_by_child`` for each category of the group, the supporter's
 ``carry`` is its share pooled over its groups (used for children of other categories), and the
 default carry is the share pooled over everything.  Categories that support nothing in the
 scenes carry no ``carry`` entry and fall back to that default.  ``--carry-only FILE`` measures
@@ -267,7 +268,8 @@ def _carry_table(carry: dict, data: dict) -> str:
         rows.append(f"| {name} | **pooled** | {pooled['stays']}/{pooled['lifts']} | {data['categories'][name]['carry']:.2f} | "
                     f"{pooled['trials']} | |")
     return ("\n## Carry rates\n\nThe supporter grasped with a child on it; carry = share of the successful lifts "
-            f"(a lift of the child alone included) after which supporter and child arrived together (default, pooled over everything: {data['default']['carry']:.2f}).\n\n"
+            "(a lift of the child alone included) after which supporter and child arrived together "
+            f"(default, pooled over everything: {data['default']['carry']:.2f}).\n\n"
             "| supporter | child | child stayed / lifts | carry | trials | outcomes |\n|---|---|---|---|---|---|\n"
             + "\n".join(rows) + "\n")
 

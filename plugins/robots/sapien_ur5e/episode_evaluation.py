@@ -176,11 +176,15 @@ def _summarise(episodes: list[dict], tasks, planners) -> dict:
     return table
 
 
+def _percent_saved(ours_s: float, baseline_s: float) -> float:
+    return round(100 * (1 - ours_s / baseline_s), 2)
+
+
 def _saving(table: dict, ours: str, baseline: str) -> dict:
     out = {}
     for task, by_planner in table.items():
         if ours in by_planner and baseline in by_planner and by_planner[baseline]["mean_sim_s"] > 0:
-            out[task] = round(100 * (1 - by_planner[ours]["mean_sim_s"] / by_planner[baseline]["mean_sim_s"]), 2)
+            out[task] = _percent_saved(by_planner[ours]["mean_sim_s"], by_planner[baseline]["mean_sim_s"])
     if out:
         out["mean"] = round(float(np.mean(list(out.values()))), 2)
     return out
@@ -217,7 +221,7 @@ def _paired_saving(episodes: list[dict], tasks, ours: str, baseline: str) -> dic
             continue
         a = float(np.mean([done[(ours, s)] for s in seeds]))
         b = float(np.mean([done[(baseline, s)] for s in seeds]))
-        out[task] = {"scenes": len(seeds), "percent": round(100 * (1 - a / b), 2) if b > 0 else None,
+        out[task] = {"scenes": len(seeds), "percent": _percent_saved(a, b) if b > 0 else None,
                      "mean_sim_s": {ours: round(a, 1), baseline: round(b, 1)}}
     values = [v["percent"] for v in out.values() if v["percent"] is not None]
     if values:
