@@ -267,7 +267,9 @@ def test_loop_ends_when_the_last_target_left_the_table(run_cli):
     result = run_cli("run", "trees/single_target.xml", "--targets", "bowl", *DOUBLE_PLUGINS, "--planner", "hsrn_pomdp")
     assert result.returncode == 0, result.stderr
     summary = summary_of(result)
-    assert summary["done"] is True and summary["grasps"] == 2  # the spoon (a non-target) first, then the bowl
+    # one grasp: the bowl with the spoon in it (the measured robot takes a spoon out of a bowl
+    # in 0 of 9 tries, so hsrn_pomdp brings the two together), and the loop ends with the bowl gone
+    assert summary["done"] is True and summary["grasps"] == 1
 
 
 def test_an_embedded_run_never_reaches_plugins_of_another_setup_on_the_machine(run_cli):

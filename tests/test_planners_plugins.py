@@ -59,17 +59,32 @@ def test_pomdp_with_an_ideal_robot_equals_the_principle_on_certain_scenes():
         ), targets
 
 
-def test_pomdp_deviations_on_certain_scenes_come_only_from_plates():
+def test_pomdp_deviations_on_certain_scenes_come_only_from_the_measured_capabilities():
     pomdp = HsrnPomdpPlanner()
-    deviations = 0
+    caps = pomdp.capabilities
+    deviations, kinds = 0, set()
     for scene, targets in all_tasks(SCENES):
         srt = StackingRelationTree.from_scene(scene)
         decision = pomdp.decide(scene, targets)
         if not whole_chain_rational(srt, targets, decision.chain):
             deviations += 1
-            # every principle carry that was cut has a plate (carry rate 0.5) as its carrier
-            assert decision.cut and all(scene.object(p).category == "plate" for p in decision.cut.values())
-    assert deviations > 0  # the capability model does deviate (the paper's plate case)
+            # a principle carry cut, its carrier a plate (the paper's plate case: what lies on
+            # a lifted plate falls off), or a non-target carried with the target it rests on
+            # because the robot takes it alone less often there (a spoon in a bowl: 0/9) or drags
+            # the target with it (the inner bowl of a nest)
+            cuts = {c: p for c, p in decision.cut.items() if (c in targets) == (p in targets)}
+            cross = {c: p for c, p in decision.carried.items() if c not in targets and p in targets}
+            assert cuts or cross, targets
+            # (or a carrier that itself goes along with a target: what lies on it is taken off first)
+            assert all(scene.object(p).category == "plate" or p in cross for p in cuts.values()), cuts
+            for c, p in cross.items():
+                # only a measured grasp of that child alone on that carrier lets the look-ahead
+                # weigh carrying it along (no such measurement: the principle's cut)
+                parent, child = scene.object(p).category, scene.object(c).category
+                assert caps.grasp_alone(parent, child) < caps.grasp(child) or caps.drag(parent, child) > 0, (parent, child)
+            kinds |= {"cut"} if cuts else set()
+            kinds |= {"carried along"} if cross else set()
+    assert kinds == {"cut", "carried along"}  # the capability model does deviate, both ways
 
 
 def test_traversal_grasps_one_object_at_a_time_and_greedy_ignores_target_grouping():

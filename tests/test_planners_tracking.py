@@ -1,10 +1,13 @@
 """hsrn_pomdp's belief tracking across the looks of a task (paper eq. 5)."""
 
+import json
+
 import numpy as np
 import pytest
 
 from executive.messages import PAIR_CLASSES, PairProbs, Relation, SceneGraph, SceneObject
 from executive.plugins import VERBS
+from plugins.planners.capabilities import DEFAULT_SUCCESS_RATES
 from plugins.planners.hsrn_pomdp import HsrnPomdpPlanner
 from plugins.planners.hsrn_pomdp.tracking import RelationTracker
 
@@ -113,13 +116,25 @@ def test_certain_scenes_pass_through_and_bad_options_are_refused():
         HsrnPomdpPlanner(track_belief="maybe")
 
 
-def test_tracking_planner_carries_what_earlier_looks_saw_stable():
+@pytest.fixture
+def isolated_rates(tmp_path):
+    """The packaged capability file without the child-alone rates: the spoon is as easy to take
+    out of the cup as off the table, so only the relation belief decides whether to carry it."""
+    data = json.loads(DEFAULT_SUCCESS_RATES.read_text())
+    for entry in data["categories"].values():
+        entry.pop("child_alone", None)
+    path = tmp_path / "rates.json"
+    path.write_text(json.dumps(data))
+    return path
+
+
+def test_tracking_planner_carries_what_earlier_looks_saw_stable(isolated_rates):
     """The table-clearing case that the memoryless planner lost: cup -> spoon seen stable in
     every look but the last, which is ambiguous (P(np) 0.58, the rest weak)."""
     confident, ambiguous = _look({(0, 1): _row(0.97)}, CUP_SPOON), _look({(0, 1): _row(0.58)}, CUP_SPOON)
-    memoryless = HsrnPomdpPlanner()
+    memoryless = HsrnPomdpPlanner(success_rates_file=isolated_rates)
     assert memoryless.plan(ambiguous, [0, 1, 2]).first.object == 1  # spoon grasped apart
-    tracking = HsrnPomdpPlanner()
+    tracking = HsrnPomdpPlanner(success_rates_file=isolated_rates)
     tracking.begin_task()
     tracking.plan(confident, [0, 1, 2])
     tracking.plan(confident, [0, 1, 2])
@@ -128,14 +143,14 @@ def test_tracking_planner_carries_what_earlier_looks_saw_stable():
     # a new task forgets the looks of the last one; switched off, the planner never tracks
     tracking.begin_task()
     assert tracking.plan(ambiguous, [0, 1, 2]).first.object == 1
-    off = HsrnPomdpPlanner(track_belief="false")
+    off = HsrnPomdpPlanner(success_rates_file=isolated_rates, track_belief="false")
     off.begin_task()
     off.plan(confident, [0, 1, 2])
     assert off.plan(ambiguous, [0, 1, 2]).first.object == 1
 
 
-def test_without_begin_task_the_planner_is_memoryless():
-    planner = HsrnPomdpPlanner()
+def test_without_begin_task_the_planner_is_memoryless(isolated_rates):
+    planner = HsrnPomdpPlanner(success_rates_file=isolated_rates)
     confident, ambiguous = _look({(0, 1): _row(0.97)}, CUP_SPOON), _look({(0, 1): _row(0.58)}, CUP_SPOON)
     planner.plan(confident, [0, 1, 2])
     assert planner.plan(ambiguous, [0, 1, 2]).first.object == 1

@@ -422,3 +422,67 @@ def test_failed_episodes_are_listed_with_their_cause():
     dropped = {"seed": 1, "task": "ST", "planner": "traversal", "grasps": 2, "status": "SUCCESS", "failures": [],
                "placements": {"obj00_plate": "dropped", "obj01_plate": "non_target"}}
     assert "not every target" in failure_cause(dropped) and "obj00_plate" in failure_cause(dropped)
+
+
+def test_child_alone_calibration_counts_held_grasps_and_supporters_lifted_along(monkeypatch, tmp_path):
+    # a nest: the inner bowl is grasped alone; the first two grasps take the outer bowl along,
+    # the third fails to hold
+    from executive.messages import Relation, SceneObject
+    from plugins.planners.capabilities import Capabilities
+    from plugins.robots.sapien_ur5e import calibration, robot_plugin
+
+    class NestRobot:
+        made: list = []
+
+        def __init__(self, **options):
+            self.placements, self.grasped, self.calls = {}, [], 0
+            self.made.append(self)
+
+        def reset(self, spec):
+            self.placements = {}
+
+        def observe(self):
+            return None
+
+        def ground_truth(self):
+            return SceneGraph(objects=(SceneObject(0, "bowl", 1.0, (0, 0, 9, 9)), SceneObject(1, "bowl", 1.0, (2, 2, 7, 7))),
+                              relations=(Relation(0, 1, "stable"),))
+
+        def execute(self, action):
+            self.grasped.append((action.object, action.destination, tuple(action.carries)))
+            self.calls += 1
+            if self.calls == 3:
+                return GraspResult(success=False, duration_s=5.0, failure_reason="the gripper closed on nothing")
+            self.placements = {0: "non_target", 1: "non_target"}
+            return GraspResult(success=True, duration_s=7.0, moved=("obj00_bowl", "obj01_bowl"))
+
+        def close(self):
+            pass
+
+    monkeypatch.setattr(robot_plugin, "SapienUR5eRobot", NestRobot)
+    alone = calibration.measure_child_alone([("bowl", "bowl")], trials=3, seed=0, progress=None)
+    entry = alone["bowl"]["bowl"]
+    assert (entry["setups"], entry["grasps"], entry["dragged"]) == (3, 2, 2)
+    assert NestRobot.made[0].grasped == [(1, "non_target", ())] * 3  # the child, carrying nothing
+    results = {"bowl": {"trials": 2, "successes": 2, "durations_s": [], "failures": {}}}
+    calibration.write_rates_file(tmp_path / "rates.json", results, trials=2, seed=0, wall_s=1.0, alone=alone)
+    caps = Capabilities.load(tmp_path / "rates.json")
+    assert caps.grasp_alone("bowl", "bowl") == pytest.approx(2 / 3, abs=1e-4) and caps.drag("bowl", "bowl") == 1.0
+    assert caps.grasp("bowl") == 1.0  # the isolated rate is its own
+
+
+def test_ideal_grasps_count_what_the_plans_alone_need():
+    from executive.messages import Relation, SceneObject
+    from executive.plugins import load_plugin
+    from plugins.robots.sapien_ur5e.episode_evaluation import ideal_grasps
+
+    # a plate, a bowl resting stably on it, an apple in the bowl
+    truth = SceneGraph(objects=(SceneObject(0, "plate", 1.0, None), SceneObject(1, "bowl", 1.0, None),
+                                SceneObject(2, "apple", 1.0, None)),
+                       relations=(Relation(0, 1, "stable"), Relation(1, 2, "stable")))
+    traversal = load_plugin("planner", "traversal")
+    ideal_pomdp = load_plugin("planner", "hsrn_pomdp", ideal_robot=True)
+    assert ideal_grasps(traversal, truth, [0]) == 3  # apple, bowl, plate
+    assert ideal_grasps(ideal_pomdp, truth, [0]) == 2  # the bowl with its apple, then the plate
+    assert ideal_grasps(traversal, truth, "all") == 3
+    assert ideal_grasps(ideal_pomdp, truth, "all") == 1  # the stack in one grasp

@@ -8,6 +8,13 @@ Carry retention may depend on what is carried (an apple rolls off a lifted plate
 not): a category entry's ``carry_by_child`` (``{child category: rate}``) refines its ``carry``,
 which stays the rate for every other child.
 
+A child grasped alone where it lies on its supporter (``child_alone``, ``{child category:
+{"grasp": p, "drag": q}}`` under the supporter) is another grasp than the same object alone on
+the table: a spoon leaning in a bowl is much harder to pinch, and the inner bowl of a nest
+cannot be lifted without the outer one (``drag``: the share of those grasps that lift the
+supporter too).  A pair the file does not list uses the child's own grasp rate and is not
+dragged.
+
 Categories the file does not list fall back on their *kind* (fruit, cutlery: the scene
 generator's groups): the grasp rate is the mean measured rate of the listed categories of that
 kind, and a child's carry rate is the one measured for its kind on that carrier.  The simulated
@@ -22,6 +29,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any, Mapping
+
+import numpy as np
 
 from executive.messages import MessageError
 
@@ -47,6 +56,13 @@ def _probability(value: Any, where: str) -> float:
     return float(value)
 
 
+def _share(value: Any, where: str) -> float:
+    """A probability that may be 0 (a drag that never happened)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0.0 <= float(value) <= 1.0:
+        raise MessageError(where, f"expected a probability in [0, 1], got {value!r}")
+    return float(value)
+
+
 def _read(path: Path) -> Mapping:
     try:
         data = json.loads(Path(path).read_text())
@@ -68,6 +84,8 @@ class Capabilities:
     carry_by_child: Mapping[tuple[str, str], float] = field(default_factory=dict)
     carry_by_kind: Mapping[tuple[str, str], float] = field(default_factory=dict)  # (carrier, child kind)
     grasp_by_kind: Mapping[str, float] = field(default_factory=dict)
+    alone_by_child: Mapping[tuple[str, str], tuple[float, float]] = field(default_factory=dict)  # -> (grasp, drag)
+    alone_by_kind: Mapping[tuple[str, str], tuple[float, float]] = field(default_factory=dict)  # (supporter, kind)
     recalls: Mapping[str, float] = field(default_factory=dict)
     default_grasp: float = 1.0
     default_carry: float = 1.0
@@ -90,6 +108,20 @@ class Capabilities:
                 return rate
         return self.carry_rates.get(category, self.default_carry)
 
+    def _alone(self, supporter: str, child: str) -> tuple[float, float] | None:
+        found = self.alone_by_child.get((supporter, child))
+        return found if found is not None else self.alone_by_kind.get((supporter, kind_of(child)))
+
+    def grasp_alone(self, supporter: str, child: str) -> float:
+        """P(a grasp of ``child`` alone holds) while it rests stably on a ``supporter``."""
+        found = self._alone(supporter, child)
+        return found[0] if found is not None else self.grasp(child)
+
+    def drag(self, supporter: str, child: str) -> float:
+        """P(that grasp lifts the supporter too); 0 where the file does not say."""
+        found = self._alone(supporter, child)
+        return found[1] if found is not None else 0.0
+
     def recall(self, category: str) -> float:
         return self.recalls.get(category, self.default_recall)
 
@@ -106,6 +138,7 @@ class Capabilities:
         grasp: dict[str, float] = {}
         carry: dict[str, float] = {}
         by_child: dict[tuple[str, str], float] = {}
+        alone: dict[tuple[str, str], tuple[float, float]] = {}
         default = rates.get("default", {"grasp": 1.0, "carry": 1.0})
         d_grasp = _probability(default.get("grasp", 1.0), "default.grasp")
         d_carry = _probability(default.get("carry", 1.0), "default.carry")
@@ -123,6 +156,12 @@ class Capabilities:
             for child, value in children.items():
                 rate = value.get("carry") if isinstance(value, Mapping) else value
                 by_child[(name, str(child))] = _probability(rate, f"{where}.carry_by_child.{child}")
+            lone = entry.get("child_alone", {})
+            if not isinstance(lone, Mapping) or not all(isinstance(v, Mapping) for v in lone.values()):
+                raise MessageError(f"{where}.child_alone", f"expected {{child category: {{'grasp': p, 'drag': q}}}}, got {lone!r}")
+            for child, value in lone.items():
+                alone[(name, str(child))] = (_probability(value.get("grasp"), f"{where}.child_alone.{child}.grasp"),
+                                             _share(value.get("drag", 0.0), f"{where}.child_alone.{child}.drag"))
         # kind-level rates for categories the file does not list: the measured categories'
         # grasp mean per kind, and per carrier the rate of each child kind (calibrated per kind,
         # so every listed child of one kind has the same rate; the mean keeps hand-written files sane)
@@ -134,6 +173,10 @@ class Capabilities:
         for (carrier, child), rate in by_child.items():
             if kind_of(child) is not None:
                 kind_carries.setdefault((carrier, kind_of(child)), []).append(rate)
+        kind_alone: dict[tuple[str, str], list[tuple[float, float]]] = {}
+        for (supporter, child), pair in alone.items():
+            if kind_of(child) is not None:
+                kind_alone.setdefault((supporter, kind_of(child)), []).append(pair)
         recall_data = _read(recall_path)
         recalls = {n: _probability(v, f"categories.{n}") for n, v in recall_data["categories"].items()}
         return cls(
@@ -142,6 +185,8 @@ class Capabilities:
             carry_by_child=MappingProxyType(by_child),
             carry_by_kind=MappingProxyType({k: sum(v) / len(v) for k, v in kind_carries.items()}),
             grasp_by_kind=MappingProxyType({k: sum(v) / len(v) for k, v in kind_grasps.items()}),
+            alone_by_child=MappingProxyType(alone),
+            alone_by_kind=MappingProxyType({k: tuple(float(x) for x in np.mean(v, axis=0)) for k, v in kind_alone.items()}),
             recalls=MappingProxyType(recalls),
             default_grasp=d_grasp,
             default_carry=d_carry,

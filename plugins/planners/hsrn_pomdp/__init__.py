@@ -37,6 +37,24 @@ Ours (the paper leaves these open):
   what most likely is not on the carrier).  Diagnostics: ``python -m plugins.planners.diagnostics``.  This is what makes the planner grasp separately what may not be
   stably supported, and a spoon off a plate that does not keep its load (the paper's plate
   case, V-B/V-C); with an ideal robot on a certain scene it reduces to the principle.
+- Children the robot cannot take alone (ours).  The paper's grasp rates are per category, of an
+  isolated object.  A child grasped where it rests is another grasp: a spoon leaning in a bowl
+  held in 0 of 9 calibration setups against 17 of 20 on the table, and the inner bowl of a nest
+  always takes the outer one with it (the rims stand level and the gap between them is
+  narrower than a finger).  The capability file's ``child_alone`` (measured by ``executive
+  calibrate grasps``) gives per supporter and child the grasp rate of the child alone and its
+  *drag*, the share of those grasps that lift the supporter too.  A non-target whose likely
+  supporter is a target takes that rate, mixed with its own by ``P(only, stable support)``
+  (whether it is worth removing at all is still judged by its own rate).
+  The principle grasps a non-target on a target apart, to the non-target area; where that
+  grasp seldom holds, or takes the target along (the task is then lost), a person lifts the
+  two together.  So a non-target u whose likely only stable support is a target t is a
+  candidate carry edge t -> u, and the look-ahead values both ways: carried, u ends in the
+  target area (eq. 4's ordinary-child penalty plus ``misplaced_penalty`` -20); grasped apart,
+  it costs its retries at its grasp-alone rate and, with the drag probability, the target
+  (``lost_target_penalty`` -50).  With the measured robot the nest and the cutlery in a bowl
+  are carried whole, fruit in a bowl is not.  An ideal robot never drags and never misses, so
+  the principle's chains are unchanged; Table II counts such tasks among the deviation tasks.
 - Which objects must go (U): an object whose probability of lying above a target makes
   removing it worth a grasp, i.e. ``P(above) * (accident + 10 tanh 1) >= value of grasping it``;
   on a certain scene that is exactly "above a target".
@@ -105,6 +123,10 @@ class RewardModel:
     natural_parent_penalty: float = -2.0  # paper eq. 4
     discount: float = 0.8  # paper eq. 6
     accident_penalty: float = -20.0  # ours: a carried object that falls costs two grasps' worth
+    # ours: a non-target carried into the target area on purpose (see "Drag" in the module docstring)
+    misplaced_penalty: float = -20.0
+    # ours: a target taken along into the non-target area is lost for the task (five grasps' worth)
+    lost_target_penalty: float = -50.0
 
 
 @dataclass
@@ -259,7 +281,8 @@ class _Search:
         self.sup = sup
         self.above = belief.above_matrix()
         cats = belief.categories
-        self.grasp_rate = np.array([caps.grasp(c) for c in cats])
+        self.own_rate = np.array([caps.grasp(c) for c in cats])  # the category's, isolated
+        self.grasp_rate = self.own_rate.copy()  # refined below for children
         # carry_rate[p, x]: x stays on carrier p while p is carried (may depend on x's category)
         self.carry_rate = np.array([[caps.carry(c, d) for d in cats] for c in cats])
         self.recall = np.array([caps.recall(c) for c in cats])
@@ -268,6 +291,24 @@ class _Search:
         others_free = np.exp(log_free.sum(axis=0)[None, :] - log_free)
         self.p_carry = np.where(same, belief.stable * g[:, None], 0.0) * others_free
         np.fill_diagonal(self.p_carry, 0.0)
+        # P(p is u's only, stable support) whatever p and u are, and drag[p, u]: a grasp of u
+        # alone lifts p too (the robot's measured capability; 0 where it never happened)
+        self.p_rest = belief.stable * g[:, None] * others_free
+        np.fill_diagonal(self.p_rest, 0.0)
+        self.drag = np.array([[caps.drag(c, d) for d in cats] for c in cats])
+        # A non-target grasped off the target it likely rests on: the robot's rate for that child
+        # on that supporter (a spoon in a bowl), mixed with its own by the belief.  Only there:
+        # it decides what the principle leaves to the robot (take it off, or bring it along);
+        # elsewhere the carry rates already weigh the same stack, and mixing in both counts a
+        # plate's weakness twice (fruit alone on a plate 5/9, a plate that drops it 0/9) into
+        # near-ties that flip from one look to the next.
+        if n:
+            rest = self.p_rest.argmax(axis=0)
+            for u in range(n):
+                w = float(self.p_rest[rest[u], u])
+                if w > _NEGLIGIBLE and not self.is_target[u] and self.is_target[rest[u]]:
+                    alone = caps.grasp_alone(cats[rest[u]], cats[u])
+                    self.grasp_rate[u] = w * alone + (1.0 - w) * self.grasp_rate[u]
         self._reward_cache: dict[tuple[int, frozenset], float] = {}
 
     # ------------------------------------------------------------------ value pieces
@@ -277,8 +318,9 @@ class _Search:
         denom = 1.0 - gamma * (1.0 - success)
         return reward / denom, gamma * success / denom
 
-    def _separate_value(self, k: int) -> float:
-        value, _ = self._retry(self.model.grasp_cost, self.grasp_rate[k] * self.recall[k])
+    def _separate_value(self, k: int, rate: np.ndarray | None = None) -> float:
+        rate = self.grasp_rate if rate is None else rate
+        value, _ = self._retry(self.model.grasp_cost, rate[k] * self.recall[k])
         return value
 
     def _expected_reward(self, k: int, present: frozenset) -> float:
@@ -350,6 +392,13 @@ class _Search:
                 # disturbs nothing and x (a target) just needs its own grasp later.
                 on_p = max(float(self.sup[p, x]), stays)
                 risk += (on_p - stays) * m.accident_penalty + (1.0 - stays) * m.discount * regrasp
+                if self.is_target[r] and not self.is_target[x]:
+                    risk += stays * m.misplaced_penalty  # a drag edge carried: x goes with the target
+            if r in parent_of and r in cut:
+                p = parent_of[r]
+                if self.is_target[p] and not self.is_target[r]:
+                    # grasped apart from the target it rests on: the target may come along
+                    risk += self.p_rest[p, r] * self.drag[p, r] * m.lost_target_penalty
             total += weight * (value + after * risk)
             weight *= after
             gone.update(removed)
@@ -437,7 +486,10 @@ class _Search:
             if self.is_target[j]:
                 continue
             p = above_any[j] * self.b.presence[j]
-            if p >= 1.0 - 1e-9 or (p > _NEGLIGIBLE and p * leave_cost >= -self._separate_value(j)):
+            # Worth removing by the category's own rate: a child that is hard to take alone
+            # where it lies is then carried along or cut by the look-ahead, never left unplanned
+            # because the belief that it lies there is not quite certain.
+            if p >= 1.0 - 1e-9 or (p > _NEGLIGIBLE and p * leave_cost >= -self._separate_value(j, self.own_rate)):
                 relevant.add(j)
         # -- candidate carriers inside U (same group by construction of p_carry)
         candidates = []
@@ -456,7 +508,30 @@ class _Search:
                 y = parent_of[y]
             if y != u:  # accepting p -> u closes no loop
                 parent_of[u] = p
+        self._add_cross_edges(relevant, parent_of)
         return self._finish(targets, relevant, parent_of)
+
+    def _add_cross_edges(self, relevant: set[int], parent_of: dict[int, int]) -> None:
+        """Let the look-ahead carry a non-target along with the target it rests on (see
+        "Children the robot cannot take alone" in the module docstring).
+
+        The edge is only a candidate: ``_best_cuts`` cuts it (the principle's chain) unless
+        grasping the child alone is so unlikely to hold, or so likely to lift the target with
+        it, that delivering the child into the target area (``misplaced_penalty``) is cheaper.
+        """
+        for u in sorted(relevant):
+            if self.is_target[u] or u in parent_of:
+                continue
+            rests = [(self.p_rest[t, u], t) for t in sorted(relevant) if self.is_target[t]]
+            q, t = max(rests, key=lambda item: (item[0], -item[1]), default=(0.0, None))
+            if t is None or q < _CANDIDATE_MIN:
+                continue
+            y = t
+            while y in parent_of and y != u:
+                y = parent_of[y]
+            if y != u:
+                parent_of[u] = t
+                self.p_carry[t, u] = self.p_rest[t, u]
 
     def _finish(self, targets: list[int], relevant: set[int], parent_of: dict[int, int]) -> PomdpDecision:
         n = self.b.n

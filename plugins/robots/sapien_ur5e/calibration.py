@@ -22,8 +22,16 @@ having caught its wall, is a lift whose carry failed: the stack did not arrive t
 written as ``carry_by_child`` for each category of the group, the supporter's
 ``carry`` is its share pooled over its groups (used for children of other categories), and the
 default carry is the share pooled over everything.  Categories that support nothing in the
-scenes carry no ``carry`` entry and fall back to that default.  ``--carry-only FILE`` measures
-the carry rates alone and keeps the grasp rates of an earlier calibration's file.
+scenes carry no ``carry`` entry and fall back to that default.
+
+**The child alone** (``child_alone``): the same setups again, but the child is grasped by itself
+where it lies, to the non-target area.  Its grasp rate there (grasps that held / setups) can be
+far below its isolated rate (a spoon leaning in a bowl), and its *drag* is the share of those
+grasps that lifted the supporter too (the inner bowl of a nest takes the outer one).  The
+planners use both for the objects they believe rest on a supporter.
+
+``--carry-only FILE`` measures the carry and child-alone rates and keeps the grasp rates of an
+earlier calibration's file.
 
 Writes ``grasp_success_rates.json`` in the planners' capability format with
 ``"provisional": false``, the number of trials and the seed (``--install`` also replaces the
@@ -40,7 +48,7 @@ from pathlib import Path
 
 from executive.plugins import Command
 
-__all__ = ["CalibrateGrasps", "CARRY_SETUPS", "carry_plan", "measure_carry", "measure_grasps", "write_rates_file"]
+__all__ = ["CalibrateGrasps", "CARRY_SETUPS", "carry_plan", "measure_carry", "measure_child_alone", "measure_grasps", "write_rates_file"]
 
 # tableware's round fruit and cutlery, spelled out: every `executive` start loads this command
 # module, and tableware would pull in scipy (a test checks the two agree)
@@ -177,8 +185,68 @@ def measure_carry(setups, trials: int, seed: int, image_size=(640, 480), progres
     return results
 
 
+def measure_child_alone(setups, trials: int, seed: int, image_size=(640, 480), progress=sys.stderr) -> dict:
+    """Per supporter and kind of child: a grasp of the *child* alone, where it lies on the supporter.
+
+    The same setups as :func:`measure_carry` (the same trial seeds), but the action grasps the
+    child to the non-target area carrying nothing.  ``setups``: trials whose child settled
+    stably on the supporter; ``grasps``: of those, the robot reported the grasp successful (a
+    spoon leaning in a bowl is much harder to pinch than one lying on the table);
+    ``dragged``: of the grasps, the supporter left the table with the child (an inner bowl of a
+    nest cannot be pinched without the outer one: the rim gap is narrower than a finger).
+    """
+    from executive.messages import GraspAction, SceneSpec
+
+    from .robot_plugin import SapienUR5eRobot
+
+    robot = SapienUR5eRobot(objects=2, image_width=image_size[0], image_height=image_size[1], seed=seed)
+    results: dict = {}
+    started = time.monotonic()
+    try:
+        for s_index, (supporter, kind) in enumerate(setups):
+            entry = {"trials": 0, "setups": 0, "grasps": 0, "dragged": 0, "outcomes": {},
+                     "children": list(CARRY_SETUPS[(supporter, kind)][1])}
+
+            def count(outcome: str) -> None:
+                entry["outcomes"][outcome] = entry["outcomes"].get(outcome, 0) + 1
+
+            for trial in range(trials):
+                trial_seed = seed * 100_000 + 50_000 + s_index * 1000 + trial
+                robot.reset(SceneSpec(seed=trial_seed, options={"plan": carry_plan(supporter, kind, trial_seed)}))
+                robot.observe()
+                truth = robot.ground_truth()
+                entry["trials"] += 1
+                base = next((o for o in truth.objects if o.category == supporter
+                             and not any(r.child == o.id for r in truth.relations)), None)
+                child = None if base is None else next(
+                    (o for r in truth.relations if r.parent == base.id and r.kind == "stable"
+                     for o in truth.objects if o.id == r.child and not truth.children(o.id)), None)
+                if child is None:
+                    count("no child with nothing on it settled stably on the supporter")
+                    continue
+                entry["setups"] += 1
+                result = robot.execute(GraspAction(object=child.id, category=child.category, bbox=child.bbox,
+                                                   destination="non_target", carries=()))
+                if not result.success:
+                    count("grasp failed: " + (result.failure_reason or "unknown").split(":")[0])
+                    continue
+                entry["grasps"] += 1
+                if base.id in robot.placements:
+                    entry["dragged"] += 1
+                    count("the supporter came along")
+                else:
+                    count("the child came alone")
+            results.setdefault(supporter, {})[kind] = entry
+            if progress is not None:
+                print(f"[{time.monotonic() - started:7.1f} s] {kind} alone on {supporter}: {entry['grasps']}/{entry['setups']} "
+                      f"grasps held, {entry['dragged']} lifted the {supporter} too", file=progress, flush=True)
+    finally:
+        robot.close()
+    return results
+
+
 def write_rates_file(path: Path, results: dict, trials: int, seed: int, wall_s: float, carry: dict | None = None,
-                     carry_trials: int = 0) -> dict:
+                     carry_trials: int = 0, alone: dict | None = None) -> dict:
     """The capability file: grasp = measured rate (floored so that 0/N stays a valid probability), carry = measured share."""
     carry = carry or {}
     categories = {}
@@ -205,6 +273,20 @@ def write_rates_file(path: Path, results: dict, trials: int, seed: int, wall_s: 
                 by_child[child] = {"carry": rate, "kind": kind, "lifts": part["lifts"], "stays": part["stays"]}
         if by_child:
             row["carry_by_child"] = by_child
+    for name, kinds in (alone or {}).items():
+        by_child = {}
+        for kind, part in kinds.items():
+            if not part["setups"]:
+                continue  # no child settled on the supporter: nothing measured
+            n = part["setups"]
+            grasp = round(max(part["grasps"] / n, 0.5 / n), 4)
+            # no grasp held, so none could lift the supporter: nothing says it would
+            drag = round(part["dragged"] / part["grasps"], 4) if part["grasps"] else 0.0
+            for child in part["children"]:
+                by_child[child] = {"grasp": grasp, "drag": drag, "kind": kind, "setups": n,
+                                   "grasps": part["grasps"], "dragged": part["dragged"]}
+        if by_child:
+            categories.setdefault(name, {})["child_alone"] = by_child
     total = sum(e["trials"] for e in results.values())
     hits = sum(e["successes"] for e in results.values())
     data = {
@@ -225,6 +307,10 @@ def write_rates_file(path: Path, results: dict, trials: int, seed: int, wall_s: 
                       "0.5 / carry_lifts; the default's pooled share where no lift succeeded)"),
             "carry_by_child": ("the same per category of the carried object, measured per kind of child (fruit, "
                                "cutlery, a bowl, a plate, a cup); other children use 'carry'"),
+            "child_alone": ("a grasp of an object of that child category stably supported by one of this "
+                            "category, alone: grasp = successes / setups (at least 0.5 / setups), drag = share of "
+                            "those grasps that lifted the supporter with it (0 where none held); measured per kind "
+                            "of child; a pair not listed uses the child's own grasp rate and is not dragged"),
         },
         "default": {"grasp": round(max(hits / total, 0.5 / total), 4) if total else 0.85, "carry": default_carry,
                     "carry_lifts": lifts, "carry_stays": stays},
@@ -274,6 +360,18 @@ def _carry_table(carry: dict, data: dict) -> str:
             + "\n".join(rows) + "\n")
 
 
+def _alone_table(alone: dict) -> str:
+    if not alone:
+        return ""
+    rows = [f"| {name} | {kind} | {e['grasps']}/{e['setups']} | {e['dragged']}/{e['grasps']} | "
+            f"{'; '.join(f'{k} x{v}' for k, v in e['outcomes'].items()) or '-'} |"
+            for name, kinds in alone.items() for kind, e in kinds.items()]
+    return ("\n## The child grasped alone\n\nThe child of each setup grasped by itself where it lies: grasps that "
+            "held / setups with the child stably on the supporter, and how many of those lifted the supporter too "
+            "(drag).\n\n| supporter | child | grasps held / setups | supporter came along / grasps | outcomes |\n"
+            "|---|---|---|---|---|\n" + "\n".join(rows) + "\n")
+
+
 def _earlier_grasps(path: Path, categories) -> dict:
     """The grasp results of an earlier calibration's rates file (``--carry-only``)."""
     data = json.loads(Path(path).read_text())
@@ -295,8 +393,12 @@ class CalibrateGrasps(Command):
         parser.add_argument("--out", type=Path, default=Path("out/calibration"), help="output directory")
         parser.add_argument("--carry-trials", type=int, default=10,
                             help="lifts of each supporter with each kind of child on it (default: 10; 0 skips)")
+        parser.add_argument("--alone-trials", type=int, default=10,
+                            help="grasps of each kind of child alone on its supporter, counting the grasps that hold "
+                                 "and those that lift the supporter too (default: 10; 0 skips)")
         parser.add_argument("--carry-only", type=Path, metavar="RATES_FILE", default=None,
-                            help="measure the carry rates only; the grasp rates come from this earlier calibration's file")
+                            help="measure the carry and drag rates only; the grasp rates come from this earlier "
+                                 "calibration's file")
         parser.add_argument("--install", action="store_true",
                             help="also replace the planners' packaged grasp_success_rates.json")
 
@@ -326,11 +428,14 @@ class CalibrateGrasps(Command):
             results = measure_grasps(categories, args.trials, args.seed, (int(width), int(height)))
         setups = [pair for pair in CARRY_SETUPS if pair[0] in categories]
         carry = measure_carry(setups, args.carry_trials, args.seed, (int(width), int(height))) if args.carry_trials > 0 else {}
+        alone = (measure_child_alone(setups, args.alone_trials, args.seed, (int(width), int(height)))
+                 if args.alone_trials > 0 else {})
         wall = time.monotonic() - started
         args.out.mkdir(parents=True, exist_ok=True)
         data = write_rates_file(args.out / "grasp_success_rates.json", results, args.trials, args.seed, wall, carry,
-                                args.carry_trials)
-        (args.out / "calibration_trials.json").write_text(json.dumps({**results, "carry": carry}, indent=2) + "\n")
+                                args.carry_trials, alone)
+        (args.out / "calibration_trials.json").write_text(json.dumps({**results, "carry": carry, "child_alone": alone},
+                                                                     indent=2) + "\n")
         _plot(args.out / "grasp_success_rates.png", results, args.trials)
         rows = []
         for name, entry in results.items():
@@ -343,7 +448,7 @@ class CalibrateGrasps(Command):
             "# Grasp calibration (simulated UR5e)\n\n"
             f"{args.trials} trials per category, seed {args.seed}, wall time {wall:.0f} s.\n\n"
             "| category | successes | rate | mean sim s per successful grasp-and-place | failures |\n"
-            "|---|---|---|---|---|\n" + "\n".join(rows) + "\n" + _carry_table(carry, data))
+            "|---|---|---|---|---|\n" + "\n".join(rows) + "\n" + _carry_table(carry, data) + _alone_table(alone))
         if args.install:
             from plugins.planners.capabilities import DEFAULT_SUCCESS_RATES
 

@@ -10,7 +10,10 @@ Targets are chosen once per scene from the simulator's ground truth, the same fo
 planner: ST prefers an object with something on top of it (the interesting case), MT draws two.
 An episode **succeeds** when the tree returned SUCCESS and every target lies in the target area.
 Per task and planner: success rate, mean grasps, mean simulated time (seconds on the robot's
-clock from the first observation to the end, every motion included) and wall time.  Writes
+clock from the first observation to the end, every motion included) and wall time.  Beside
+them, the grasps the same planner needs on the same scene with an *ideal robot* (every grasp
+holds and exactly what rests stably on the grasped object comes along; perfect perception;
+``plugins.planners.rollout.closed_loop``): what the plans alone can save, before any grasp fails.  Writes
 ``episodes.json`` (every episode), ``table3.json``, ``table3.md`` and ``table3.png``.
 """
 
@@ -28,7 +31,7 @@ import numpy as np
 
 from executive.plugins import Command, PlannerPlugin, RobotPlugin
 
-__all__ = ["EvalEpisodes", "EpisodeBus", "choose_targets", "run_episode"]
+__all__ = ["EvalEpisodes", "EpisodeBus", "choose_targets", "ideal_grasps", "run_episode"]
 
 TASK_TREES = {"ST": "single_target.xml", "MT": "multiple_targets.xml", "TC": "clear_table.xml"}
 TREES_DIR = Path(__file__).resolve().parents[3] / "trees"
@@ -107,6 +110,15 @@ def choose_targets(truth, seed: int) -> dict[str, Any]:
     return {"ST": [st], "MT": mt, "TC": "all"}
 
 
+def ideal_grasps(planner: PlannerPlugin, truth, targets) -> int:
+    """Grasps ``planner`` needs for the task on the true scene with an ideal robot and perception."""
+    from plugins.planners.rollout import closed_loop
+
+    planner.begin_task()
+    ids = list(truth.ids) if targets == "all" else list(targets)
+    return len(closed_loop(planner, truth, ids, lambda scene, rng: scene, np.random.default_rng(0)).executed)
+
+
 def run_episode(bus: EpisodeBus, planner: str, task: str, targets, seed: int, max_grasps: int,
                 timeout_s: float = 900.0) -> dict:
     """One closed-loop episode of the task tree over the bus; returns its record."""
@@ -170,6 +182,7 @@ def _summarise(episodes: list[dict], tasks, planners) -> dict:
                 # into the target area, say the outer bowl of a nest, spoils the task for a person)
                 "clean_successes": sum(e["success"] and not e.get("non_targets_in_target_area") for e in rows),
                 "mean_grasps": round(float(np.mean([e["grasps"] or 0 for e in rows])), 2),
+                "mean_ideal_grasps": round(float(np.mean([e.get("ideal_grasps", 0) for e in rows])), 2),
                 "mean_sim_s": round(float(np.mean([e["sim_s"] for e in rows])), 1),
                 "mean_wall_s": round(float(np.mean([e["wall_s"] for e in rows])), 1),
             }
@@ -180,11 +193,11 @@ def _percent_saved(ours_s: float, baseline_s: float) -> float:
     return round(100 * (1 - ours_s / baseline_s), 2)
 
 
-def _saving(table: dict, ours: str, baseline: str) -> dict:
+def _saving(table: dict, ours: str, baseline: str, key: str = "mean_sim_s") -> dict:
     out = {}
     for task, by_planner in table.items():
-        if ours in by_planner and baseline in by_planner and by_planner[baseline]["mean_sim_s"] > 0:
-            out[task] = _percent_saved(by_planner[ours]["mean_sim_s"], by_planner[baseline]["mean_sim_s"])
+        if ours in by_planner and baseline in by_planner and by_planner[baseline][key] > 0:
+            out[task] = _percent_saved(by_planner[ours][key], by_planner[baseline][key])
     if out:
         out["mean"] = round(float(np.mean(list(out.values()))), 2)
     return out
@@ -300,7 +313,9 @@ class EvalEpisodes(Command):
                 chosen = choose_targets(truth, seed)
                 for task in tasks:
                     for planner in planners:
+                        ideal = ideal_grasps(bus.switch.planners[planner], truth, chosen[task])
                         record = run_episode(bus, planner, task, chosen[task], seed, args.max_grasps)
+                        record["ideal_grasps"] = ideal
                         episodes.append(record)
                         print(f"[{time.monotonic() - started:7.1f} s] scene {seed} {task} {planner}: "
                               f"{'success' if record['success'] else 'FAILED'} grasps={record['grasps']} "
@@ -318,6 +333,7 @@ class EvalEpisodes(Command):
 
         table = _summarise(episodes, tasks, planners)
         saving = _saving(table, "hsrn_pomdp", "traversal")
+        ideal_saving = _saving(table, "hsrn_pomdp", "traversal", "mean_ideal_grasps")
         paired = _paired_saving(episodes, tasks, "hsrn_pomdp", "traversal")
         peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
         result = {"perception": "oracle (PRIVILEGED: simulator ground truth through the noise model)", "noise": args.noise,
@@ -325,6 +341,7 @@ class EvalEpisodes(Command):
                   "success_rates": str(args.success_rates) if args.success_rates else "planners' packaged file",
                   "objects": args.objects, "table": table, "time_saving_percent_vs_traversal": saving,
                   "time_saving_on_scenes_both_completed": paired,
+                  "grasps_saved_with_an_ideal_robot_percent": ideal_saving,
                   "wall_s": round(wall, 1), "episodes": len(episodes),
                   "wall_s_per_episode": round(wall / max(len(episodes), 1), 1), "peak_rss_mb": round(peak_mb, 1)}
         (args.out / "table3.json").write_text(json.dumps(result, indent=2))
@@ -333,17 +350,22 @@ class EvalEpisodes(Command):
                  f"{args.scenes} scenes of {args.objects} objects from seed {args.seed}; HSRN success rates: "
                  f"{result['success_rates']}; wall time {wall:.0f} s ({result['wall_s_per_episode']} s per episode), "
                  f"peak RSS {peak_mb:.0f} MB.", "",
-                 "| task | planner | success | clean success | mean grasps | mean time (sim s) | mean wall s |",
-                 "|---|---|---|---|---|---|---|"]
+                 "| task | planner | success | clean success | mean grasps | mean time (sim s) | mean wall s "
+                 "| grasps, ideal robot |",
+                 "|---|---|---|---|---|---|---|---|"]
         for task, by_planner in table.items():
             for planner, row in by_planner.items():
                 lines.append(f"| {task} | {planner} | {row['successes']}/{row['episodes']} | "
                              f"{row['clean_successes']}/{row['episodes']} | {row['mean_grasps']} | "
-                             f"{row['mean_sim_s']} | {row['mean_wall_s']} |")
+                             f"{row['mean_sim_s']} | {row['mean_wall_s']} | {row['mean_ideal_grasps']} |")
         lines += ["", "Success: every target in the target area and the tree reports success; clean success: and no "
-                  "non-target in the target area."]
+                  "non-target in the target area. Grasps, ideal robot: what the same planner needs on the same "
+                  "scene when every grasp holds and exactly what rests stably on the grasped object comes along."]
         if saving:
             lines += ["", "Time saved by hsrn_pomdp vs traversal (%): " + ", ".join(f"{k} {v}" for k, v in saving.items())]
+        if ideal_saving:
+            lines += ["", "Grasps hsrn_pomdp saves vs traversal with an ideal robot (%, the plans alone): "
+                      + ", ".join(f"{k} {v}" for k, v in ideal_saving.items())]
         if paired:
             cells = [f"{k} {v['percent']} ({v['scenes']} scenes)" for k, v in paired.items() if k != "mean"]
             lines += ["", "On the scenes both completed (%): " + ", ".join(cells)
