@@ -241,3 +241,19 @@ def test_a_target_memory_kept_as_a_list_is_still_read():
     tree.set("scene", scene((4, "bowl", 102)))
     tree.set("memory", [{"category": "bowl", "bbox": [100, 10, 120, 30], "id": 0, "missing": 0}])
     assert tree.tick() is Status.SUCCESS and tree.get("ids") == [4]
+
+
+def test_all_targets_look_again_before_the_table_counts_as_clear(tracker):
+    # the last bowl is missed in one frame: the task must not end there
+    tracker(scene((0, "plate", 100), (1, "bowl", 300)), targets="all")
+    status, ids, error = tracker(scene(), targets="all", removed=[0])
+    assert status is Status.FAILURE and ids == [] and "1 of 3 looks" in error
+    assert tracker(scene((2, "bowl", 300)), targets="all")[:2] == (Status.SUCCESS, [2])
+    # really clear: three empty frames in a row
+    assert tracker(scene(), targets="all", removed=[2])[0] is Status.FAILURE
+    assert tracker(scene(), targets="all")[0] is Status.FAILURE
+    assert tracker(scene(), targets="all")[:2] == (Status.SUCCESS, [])
+
+
+def test_all_targets_on_a_table_that_was_empty_from_the_start_succeed_at_once(tracker):
+    assert tracker(scene(), targets="all")[:2] == (Status.SUCCESS, [])

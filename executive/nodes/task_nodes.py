@@ -219,6 +219,10 @@ class UpdateTargets(SyncAction):
 
     ``memory`` is the node's own state (opaque to the tree): a dict, or a plain list of targets as
     earlier versions wrote it (then comebacks are looked for from the next frame on).
+
+    With ``all`` every object in sight is a target; once the table looked empty, FAILURE (look
+    again) until ``max_missing`` frames in a row showed it so: a missed detection of the last
+    object must not end the task.
     """
 
     description = "targets (ids / names / all) + scene -> target_ids, tracked across frames"
@@ -241,11 +245,9 @@ class UpdateTargets(SyncAction):
             spec = parse_target_spec(self.get_input("targets"))
         except ValueError as exc:
             return self.fail(str(exc))
-        if spec == ALL_TARGETS:
-            self.set_output("memory", [])
-            self.set_output("target_ids", sorted(scene.ids))
-            return Status.SUCCESS
         max_missing = self.get_input("max_missing")
+        if spec == ALL_TARGETS:
+            return self._everything(scene, max_missing)
         memory = self.get_input("memory")
         levels = stack_levels(scene)
         table: list[dict] | None
@@ -317,6 +319,26 @@ class UpdateTargets(SyncAction):
         self.set_output("target_ids", ids)
         if targets and not ids:
             return self.fail(f"no remaining target visible in this frame ({', '.join(t['category'] for t in targets)})")
+        return Status.SUCCESS
+
+
+    def _everything(self, scene: SceneGraph, max_missing: int) -> Status:
+        """``all``: every object in sight is a target.  A frame that shows nothing after one that
+        showed something may have missed the last objects (detections flicker): the table is
+        clear only once ``max_missing`` frames in a row have shown it empty."""
+        memory = self.get_input("memory")
+        empty = memory.get("empty_frames", 0) if isinstance(memory, dict) else 0
+        seen = bool(memory.get("seen")) if isinstance(memory, dict) else False
+        ids = sorted(scene.ids)
+        self.set_output("target_ids", ids)
+        if ids:
+            self.set_output("memory", {"seen": True, "empty_frames": 0})
+            return Status.SUCCESS
+        empty += 1
+        self.set_output("memory", {"seen": seen, "empty_frames": empty})
+        if seen and empty < max_missing:
+            return self.fail(f"nothing in sight in this frame ({empty} of {max_missing} looks before the table "
+                             "counts as clear)")
         return Status.SUCCESS
 
 
