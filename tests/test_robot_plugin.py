@@ -302,11 +302,15 @@ def test_episode_evaluation_on_one_scene(tmp_path):
     parser = argparse.ArgumentParser()
     command.add_arguments(parser)
     args = parser.parse_args(["--scenes", "1", "--tasks", "ST", "--objects", "3", "--image-size", "320x240",
-                              "--max-grasps", "4", "--out", str(tmp_path)])
+                              "--max-grasps", "4", "--step-reports", "--out", str(tmp_path)])
     assert command.run(args) == 0
     table = json.loads((tmp_path / "table3.json").read_text())
     assert set(table["table"]["ST"]) == {"traversal", "hsrn_pomdp"}
     assert "privileged" in (tmp_path / "table3.md").read_text().lower()
+    for episode in json.loads((tmp_path / "episodes.json").read_text()):
+        assert episode["ideal_grasps"] >= 1  # a target to fetch needs a grasp even with an ideal robot
+        steps = tmp_path / "episodes" / f"scene00_ST_{episode['planner']}" / "steps"
+        assert len(list(steps.glob("step_*.png"))) == episode["grasps"]
 
 
 def test_step_record_uses_the_perceived_scene_and_chain_the_executive_leaves(tmp_path):
@@ -347,37 +351,46 @@ def test_paired_time_saving_compares_only_tasks_both_planners_completed():
     assert "MT" not in paired and paired["mean"] == 25.0
 
 
+class _StackSetupRobot:
+    """Stands in for the simulated robot in the stack calibrations: a fixed scene (``truth``),
+    grasps scripted by ``execute``; each instance is kept in the subclass's ``made``."""
+
+    made: list = []
+    truth: SceneGraph | None = None
+
+    def __init__(self, **options):
+        self.placements, self.grasped = {}, []
+        self.made.append(self)
+
+    def reset(self, spec):
+        self.placements = {}
+
+    def observe(self):
+        return None
+
+    def ground_truth(self):
+        return self.truth
+
+    def close(self):
+        pass
+
+
 def test_carry_calibration_counts_only_lifts_of_the_supporter_itself(monkeypatch):
     # a plate stack: the pads held the top plate's wall and lifted it alone, and the robot
     # reported success; that is no carry of the stack (it was counted as one, 7/7)
     from executive.messages import Relation, SceneObject
     from plugins.robots.sapien_ur5e import calibration, robot_plugin
 
-    class StackRobot:
+    class StackRobot(_StackSetupRobot):
         made: list = []
-
-        def __init__(self, **options):
-            self.placements, self.grasped = {}, []
-            self.made.append(self)
-
-        def reset(self, spec):
-            self.placements = {}
-
-        def observe(self):
-            return None
-
-        def ground_truth(self):
-            # the top plate first: the bottom one is the supporter whatever the order
-            return SceneGraph(objects=(SceneObject(1, "plate", 1.0, (0, 0, 9, 9)), SceneObject(0, "plate", 1.0, (0, 0, 9, 9))),
-                              relations=(Relation(0, 1, "stable"),))
+        # the top plate first: the bottom one is the supporter whatever the order
+        truth = SceneGraph(objects=(SceneObject(1, "plate", 1.0, (0, 0, 9, 9)), SceneObject(0, "plate", 1.0, (0, 0, 9, 9))),
+                           relations=(Relation(0, 1, "stable"),))
 
         def execute(self, action):
             self.grasped.append(action.object)
             self.placements = {1: "target"}  # only the child left the table
             return GraspResult(success=True, duration_s=7.0, moved=("obj01_plate",))
-
-        def close(self):
-            pass
 
     monkeypatch.setattr(robot_plugin, "SapienUR5eRobot", StackRobot)
     result = calibration.measure_carry([("plate", "plate")], trials=3, seed=0, progress=None)
@@ -431,33 +444,17 @@ def test_child_alone_calibration_counts_held_grasps_and_supporters_lifted_along(
     from plugins.planners.capabilities import Capabilities
     from plugins.robots.sapien_ur5e import calibration, robot_plugin
 
-    class NestRobot:
+    class NestRobot(_StackSetupRobot):
         made: list = []
-
-        def __init__(self, **options):
-            self.placements, self.grasped, self.calls = {}, [], 0
-            self.made.append(self)
-
-        def reset(self, spec):
-            self.placements = {}
-
-        def observe(self):
-            return None
-
-        def ground_truth(self):
-            return SceneGraph(objects=(SceneObject(0, "bowl", 1.0, (0, 0, 9, 9)), SceneObject(1, "bowl", 1.0, (2, 2, 7, 7))),
-                              relations=(Relation(0, 1, "stable"),))
+        truth = SceneGraph(objects=(SceneObject(0, "bowl", 1.0, (0, 0, 9, 9)), SceneObject(1, "bowl", 1.0, (2, 2, 7, 7))),
+                           relations=(Relation(0, 1, "stable"),))
 
         def execute(self, action):
             self.grasped.append((action.object, action.destination, tuple(action.carries)))
-            self.calls += 1
-            if self.calls == 3:
+            if len(self.grasped) == 3:
                 return GraspResult(success=False, duration_s=5.0, failure_reason="the gripper closed on nothing")
             self.placements = {0: "non_target", 1: "non_target"}
             return GraspResult(success=True, duration_s=7.0, moved=("obj00_bowl", "obj01_bowl"))
-
-        def close(self):
-            pass
 
     monkeypatch.setattr(robot_plugin, "SapienUR5eRobot", NestRobot)
     alone = calibration.measure_child_alone([("bowl", "bowl")], trials=3, seed=0, progress=None)
@@ -486,3 +483,23 @@ def test_ideal_grasps_count_what_the_plans_alone_need():
     assert ideal_grasps(ideal_pomdp, truth, [0]) == 2  # the bowl with its apple, then the plate
     assert ideal_grasps(traversal, truth, "all") == 3
     assert ideal_grasps(ideal_pomdp, truth, "all") == 1  # the stack in one grasp
+
+
+def test_the_depth_check_tells_a_lifted_object_from_one_whose_load_alone_was_lifted():
+    from plugins.robots.sapien_ur5e.robot_plugin import SapienUR5eRobot
+
+    # a camera 0.5 m above the table looking straight down; a 20 mm high object in the box
+    intrinsics = np.array([[500.0, 0, 40], [0, 500.0, 32], [0, 0, 1]])
+    pose = np.array([[1.0, 0, 0, 0], [0, -1, 0, 0], [0, 0, -1, 0.5], [0, 0, 0, 1]])
+    box = (20, 16, 60, 48)
+
+    def depth(height_mm):
+        d = np.full((64, 80), 500, np.uint16)
+        d[16:48, 20:60] = 500 - height_mm
+        return d
+
+    before = Observation(rgb=np.zeros((64, 80, 3), np.uint8), depth=depth(20), intrinsics=intrinsics, camera_pose=pose)
+    robot = SapienUR5eRobot.__new__(SapienUR5eRobot)  # no simulator: the frame after the grasp is given
+    for after_mm, stayed in ((0, False), (3, False), (10, True), (20, True)):
+        robot._frame = lambda mm=after_mm: (None, depth(mm), None, intrinsics, pose)
+        assert robot._object_stayed(before, box) is stayed, after_mm

@@ -124,12 +124,26 @@ def carry_plan(supporter: str, kind: str, seed: int, x_range=(-0.15, 0.1), y_ran
     return plan
 
 
+def _stack_trial(robot, supporter: str, kind: str, trial_seed: int):
+    """Set up one trial of a carry setup and look at it: (ground truth, the supporter or None).
+
+    The supporter is the bottom object of its category: a plate stack has two plates."""
+    from executive.messages import SceneSpec
+
+    robot.reset(SceneSpec(seed=trial_seed, options={"plan": carry_plan(supporter, kind, trial_seed)}))
+    robot.observe()
+    truth = robot.ground_truth()
+    base = next((o for o in truth.objects if o.category == supporter
+                 and not any(r.child == o.id for r in truth.relations)), None)
+    return truth, base
+
+
 def measure_carry(setups, trials: int, seed: int, image_size=(640, 480), progress=sys.stderr) -> dict:
     """Per supporter: trials, lifts (the supporter left the table), stays (its child came along),
     outcomes, and the same per kind of child (``kinds``: ``{kind: {..., "children": categories}}``)."""
-    from executive.messages import GraspAction, SceneSpec
+    from executive.messages import GraspAction
 
-    from .robot_plugin import SapienUR5eRobot
+    from .robot_plugin import ONLY_LOAD_LIFTED, SapienUR5eRobot
 
     robot = SapienUR5eRobot(objects=2, image_width=image_size[0], image_height=image_size[1], seed=seed)
     results: dict = {}
@@ -142,25 +156,20 @@ def measure_carry(setups, trials: int, seed: int, image_size=(640, 480), progres
                 entry["outcomes"][outcome] = entry["outcomes"].get(outcome, 0) + 1
 
             for trial in range(trials):
-                trial_seed = seed * 100_000 + 50_000 + s_index * 1000 + trial
-                robot.reset(SceneSpec(seed=trial_seed, options={"plan": carry_plan(supporter, kind, trial_seed)}))
-                robot.observe()
-                truth = robot.ground_truth()
+                truth, base = _stack_trial(robot, supporter, kind, seed * 100_000 + 50_000 + s_index * 1000 + trial)
                 entry["trials"] += 1
-                # the bottom object of the supporter's category: a plate stack has two plates
-                base = next((o for o in truth.objects if o.category == supporter
-                             and not any(r.child == o.id for r in truth.relations)), None)
                 children = [] if base is None else [r.child for r in truth.relations if r.parent == base.id and r.kind == "stable"]
                 if base is None or not children:
                     count("the child did not settle stably on the supporter")
                     continue
                 result = robot.execute(GraspAction(object=base.id, category=supporter, bbox=base.bbox,
                                                    destination="target", carries=tuple(children)))
-                if not result.success:
+                if not result.success and result.failure_reason != ONLY_LOAD_LIFTED:
                     count("grasp failed: " + (result.failure_reason or "unknown").split(":")[0])
                     continue
                 entry["lifts"] += 1
-                if base.id not in robot.placements:
+                # the robot says so itself (its depth check), or it did not notice
+                if not result.success or base.id not in robot.placements:
                     # a reported success that lifted only the child (the pads held the top
                     # plate's wall, or the bowl's): the stack did not arrive together, which is
                     # what the carry rate stands for, so it counts as a carry that failed
@@ -195,7 +204,7 @@ def measure_child_alone(setups, trials: int, seed: int, image_size=(640, 480), p
     ``dragged``: of the grasps, the supporter left the table with the child (an inner bowl of a
     nest cannot be pinched without the outer one: the rim gap is narrower than a finger).
     """
-    from executive.messages import GraspAction, SceneSpec
+    from executive.messages import GraspAction
 
     from .robot_plugin import SapienUR5eRobot
 
@@ -211,13 +220,9 @@ def measure_child_alone(setups, trials: int, seed: int, image_size=(640, 480), p
                 entry["outcomes"][outcome] = entry["outcomes"].get(outcome, 0) + 1
 
             for trial in range(trials):
-                trial_seed = seed * 100_000 + 50_000 + s_index * 1000 + trial
-                robot.reset(SceneSpec(seed=trial_seed, options={"plan": carry_plan(supporter, kind, trial_seed)}))
-                robot.observe()
-                truth = robot.ground_truth()
+                # the same trial seeds as measure_carry: the same setups
+                truth, base = _stack_trial(robot, supporter, kind, seed * 100_000 + 50_000 + s_index * 1000 + trial)
                 entry["trials"] += 1
-                base = next((o for o in truth.objects if o.category == supporter
-                             and not any(r.child == o.id for r in truth.relations)), None)
                 child = None if base is None else next(
                     (o for r in truth.relations if r.parent == base.id and r.kind == "stable"
                      for o in truth.objects if o.id == r.child and not truth.children(o.id)), None)

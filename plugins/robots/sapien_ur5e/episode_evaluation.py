@@ -14,7 +14,9 @@ clock from the first observation to the end, every motion included) and wall tim
 them, the grasps the same planner needs on the same scene with an *ideal robot* (every grasp
 holds and exactly what rests stably on the grasped object comes along; perfect perception;
 ``plugins.planners.rollout.closed_loop``): what the plans alone can save, before any grasp fails.  Writes
-``episodes.json`` (every episode), ``table3.json``, ``table3.md`` and ``table3.png``.
+``episodes.json`` (every episode), ``table3.json``, ``table3.md`` and ``table3.png``; with
+``--step-reports`` also every grasp's step report (the paper's Fig. 7: camera image with the
+detections, the scene, the plan, the grasp) per episode, to look at a failure.
 """
 
 from __future__ import annotations
@@ -282,6 +284,9 @@ class EvalEpisodes(Command):
                             help="grasp_success_rates.json for the HSRN planners (default: the planners' packaged file), "
                                  "e.g. the one `executive calibrate grasps` wrote")
         parser.add_argument("--out", type=Path, default=Path("out/eval_episodes"), help="output directory")
+        parser.add_argument("--step-reports", action="store_true",
+                            help="write each episode's grasp steps (camera image with detections, scene, plan, grasp) "
+                                 "under OUT/episodes/scene<seed>_<task>_<planner>/steps/")
 
     def run(self, args: argparse.Namespace) -> int:
         from executive.messages import SceneSpec
@@ -314,6 +319,8 @@ class EvalEpisodes(Command):
                 for task in tasks:
                     for planner in planners:
                         ideal = ideal_grasps(bus.switch.planners[planner], truth, chosen[task])
+                        if args.step_reports:
+                            robot.set_report_dir(args.out / "episodes" / f"scene{seed:02d}_{task}_{planner}")
                         record = run_episode(bus, planner, task, chosen[task], seed, args.max_grasps)
                         record["ideal_grasps"] = ideal
                         episodes.append(record)

@@ -63,6 +63,11 @@ RETRY_VARIATIONS = {
 # robot by these angles (degrees) until the arm reaches
 APPROACH_TILTS = (0.0, 15.0, 30.0, 45.0)
 SAME_OBJECT_SHIFT = 0.5  # a box whose centre moved less than this share of its diagonal is the same object
+# after a grasp that was to carry something: depth pixels of the grasped object's box this high
+# above the table, and the share of them still there that says the object itself stayed
+STAYED_MIN_HEIGHT = 0.005
+STAYED_SHARE = 0.5
+ONLY_LOAD_LIFTED = "only what lay on the object was lifted: the object itself stayed on the table"
 # where grasp poses come from, both from the box and the depth image only: the world's
 # grasp_pose module (side grasps low on bowls) or this plugin's perception_grasp (bowls by the rim)
 GRASP_PLANNERS = ("grasp_pose", "perception_grasp")
@@ -318,9 +323,18 @@ class SapienUR5eRobot(RobotPlugin):
         return np.clip(np.round(noisy), 0, 65535).astype(np.uint16)
 
     def observe(self) -> Observation:
+        self._sim_time += self._go_to_observation_pose()
+        rgb, depth, segmentation, intrinsics, camera_pose = self._frame()
+        self._segmentation = segmentation
+        self._truth = None
+        self._observation = Observation(rgb=rgb, depth=depth, intrinsics=intrinsics, camera_pose=camera_pose,
+                                        stamp=round(self._sim_time, 4), frame_id="wrist_camera")
+        return self._observation
+
+    def _frame(self):
+        """The wrist camera's frame at the image size, with the depth noise: rgb, depth, segmentation, K, pose."""
         import cv2
 
-        self._sim_time += self._go_to_observation_pose()
         rgb, depth, segmentation, intrinsics, camera_pose = self._capture()
         width, height = self.image_size
         if (width, height) != (rgb.shape[1], rgb.shape[0]):
@@ -333,11 +347,28 @@ class SapienUR5eRobot(RobotPlugin):
             intrinsics[1, :] *= sy
         if self.camera_noise:
             depth = self._depth_noise(depth)
-        self._segmentation = segmentation
-        self._truth = None
-        self._observation = Observation(rgb=rgb, depth=depth, intrinsics=intrinsics, camera_pose=camera_pose,
-                                        stamp=round(self._sim_time, 4), frame_id="wrist_camera")
-        return self._observation
+        return rgb, depth, segmentation, intrinsics, camera_pose
+
+    def _object_stayed(self, before: Observation, bbox) -> bool:
+        """Whether the grasped object still lies in its box, by the wrist camera's depth.
+
+        A grasp meant to carry what lies on the object can lift only that (the pads caught the
+        child's wall, or the top plate's rim): the gripper held something and it left the table,
+        yet the object is where it was.  At the observation pose again, the box's pixels that
+        rose above the table before are compared with a new depth frame; if most of them still
+        do, the object stayed.  Only for grasps that carry something: a child's own box holds its
+        supporter's pixels, which stay.
+        """
+        from .grasp_pose import backproject_box
+
+        _, depth, _, intrinsics, camera_pose = self._frame()
+
+        def raised(depth_mm, k, pose) -> int:
+            points = backproject_box(depth_mm, k, pose, bbox)
+            return int(np.count_nonzero(points[:, 2] > STAYED_MIN_HEIGHT)) if len(points) else 0
+
+        was = raised(before.depth, before.intrinsics, before.camera_pose)
+        return was > 0 and raised(depth, intrinsics, camera_pose) >= STAYED_SHARE * was
 
     # ------------------------------------------------------------------ ground truth (privileged)
     def _physics_labels(self):
@@ -395,8 +426,9 @@ class SapienUR5eRobot(RobotPlugin):
             self._write_step(frame, truth, action, result, detail)
         return result
 
-    def set_report_dir(self, path: Path) -> None:
-        self.report_dir = Path(path)
+    def set_report_dir(self, path: Path | None) -> None:
+        """Write every grasp's step report (camera image, scene, plan, grasp) under ``path``; None stops."""
+        self.report_dir = None if path is None else Path(path)
 
     def _fail(self, started: float, reason: str, detail: dict, moved=()) -> tuple[GraspResult, dict]:
         detail["failure_reason"] = reason
@@ -481,6 +513,8 @@ class SapienUR5eRobot(RobotPlugin):
         if not moved:
             reason = detail.get("slip", "the gripper held something but nothing left the table")
             return self._fail(started, reason, detail, names)
+        if action.carries and self._object_stayed(observation, action.bbox):
+            return self._fail(started, ONLY_LOAD_LIFTED, detail, names)
         return GraspResult(success=True, duration_s=round(self._sim_time - started, 3), moved=names), detail
 
     @staticmethod
