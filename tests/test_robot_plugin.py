@@ -435,6 +435,9 @@ def test_failed_episodes_are_listed_with_their_cause():
     dropped = {"seed": 1, "task": "ST", "planner": "traversal", "grasps": 2, "status": "SUCCESS", "failures": [],
                "placements": {"obj00_plate": "dropped", "obj01_plate": "non_target"}}
     assert "not every target" in failure_cause(dropped) and "obj00_plate" in failure_cause(dropped)
+    held = {"seed": 8, "task": "TC", "planner": "traversal", "grasps": 6, "status": "SUCCESS", "failures": [],
+            "placements": {"obj00_plate": "target"}, "targets_left_at": {"obj01_plate": [-0.38, 0.0, 0.41]}}
+    assert "obj01_plate at height 0.41 m (hanging in the gripper)" in failure_cause(held)
 
 
 def test_child_alone_calibration_counts_held_grasps_and_supporters_lifted_along(monkeypatch, tmp_path):

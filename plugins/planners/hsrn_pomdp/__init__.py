@@ -123,7 +123,8 @@ class RewardModel:
     natural_parent_penalty: float = -2.0  # paper eq. 4
     discount: float = 0.8  # paper eq. 6
     accident_penalty: float = -20.0  # ours: a carried object that falls costs two grasps' worth
-    # ours: a non-target carried into the target area on purpose (see "Drag" in the module docstring)
+    # ours: a non-target carried into the target area on purpose ("Children the robot cannot take
+    # alone" in the module docstring)
     misplaced_penalty: float = -20.0
     # ours: a target taken along into the non-target area is lost for the task (five grasps' worth)
     lost_target_penalty: float = -50.0
@@ -393,7 +394,7 @@ class _Search:
                 on_p = max(float(self.sup[p, x]), stays)
                 risk += (on_p - stays) * m.accident_penalty + (1.0 - stays) * m.discount * regrasp
                 if self.is_target[r] and not self.is_target[x]:
-                    risk += stays * m.misplaced_penalty  # a drag edge carried: x goes with the target
+                    risk += stays * m.misplaced_penalty  # a cross edge carried: x goes with the target
             if r in parent_of and r in cut:
                 p = parent_of[r]
                 if self.is_target[p] and not self.is_target[r]:

@@ -37,6 +37,7 @@ __all__ = ["EvalEpisodes", "EpisodeBus", "choose_targets", "ideal_grasps", "run_
 
 TASK_TREES = {"ST": "single_target.xml", "MT": "multiple_targets.xml", "TC": "clear_table.xml"}
 TREES_DIR = Path(__file__).resolve().parents[3] / "trees"
+HELD_HEIGHT = 0.25  # m above the table: no tableware stands this high, a held one is
 
 
 class _Borrowed(RobotPlugin):
@@ -141,6 +142,10 @@ def run_episode(bus: EpisodeBus, planner: str, task: str, targets, seed: int, ma
     truth_ids = list(robot.episode_objects) if targets == "all" else list(targets)
     placed = dict(robot.placements)
     fetched = all(placed.get(t) == "target" for t in truth_ids)
+    # where the targets that were not delivered ended (privileged, for the failure list): an
+    # object high above the table at the end hangs in the gripper, out of the camera's sight
+    left = {robot.object_name(t): [round(float(v), 3) for v in robot.object_position(t)]
+            for t in truth_ids if t not in placed}
     return {
         "task": task, "planner": planner, "seed": seed, "targets": targets, "target_ids": truth_ids,
         "status": status.name, "success": bool(status.name == "SUCCESS" and fetched),
@@ -148,6 +153,7 @@ def run_episode(bus: EpisodeBus, planner: str, task: str, targets, seed: int, ma
         "placements": {robot.object_name(k): v for k, v in placed.items()},
         "objects": {str(k): robot.object_name(k) for k in robot.episode_objects},
         "non_targets_in_target_area": sum(1 for k, v in placed.items() if v == "target" and k not in truth_ids),
+        "targets_left_at": left,
         "failures": failures[-3:],
     }
 
@@ -219,7 +225,10 @@ def failure_cause(episode: dict) -> str:
         name = episode.get("objects", {}).get(match.group(1)) if match else None
         return f"{head}: {reason}" + (f" [{name}]" if name else "")
     names = {k: v for k, v in episode["placements"].items() if v != "target"}
-    return f"{head}: the tree finished, but not every target is in the target area (placed: {names or 'nothing'})"
+    left = [f"{name} at height {xyz[2]:.2f} m" + (" (hanging in the gripper)" if xyz[2] > HELD_HEIGHT else "")
+            for name, xyz in episode.get("targets_left_at", {}).items()]
+    return (f"{head}: the tree finished, but not every target is in the target area (placed elsewhere: "
+            f"{names or 'nothing'}; not placed: {', '.join(left) or 'none'})")
 
 
 def _paired_saving(episodes: list[dict], tasks, ours: str, baseline: str) -> dict:

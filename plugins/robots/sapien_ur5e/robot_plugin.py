@@ -409,6 +409,10 @@ class SapienUR5eRobot(RobotPlugin):
     def object_name(self, index: int) -> str:
         return self.env.objects[index].name
 
+    def object_position(self, index: int) -> np.ndarray:
+        """World position of an object (privileged: for evaluation)."""
+        return _numpy(self.env.objects[index]._objs[0].get_pose().p).reshape(-1)[:3]
+
     # ------------------------------------------------------------------ execute
     def execute(self, action: GraspAction) -> GraspResult:
         started_sim = self._sim_time
