@@ -257,3 +257,21 @@ def test_all_targets_look_again_before_the_table_counts_as_clear(tracker):
 
 def test_all_targets_on_a_table_that_was_empty_from_the_start_succeed_at_once(tracker):
     assert tracker(scene(), targets="all")[:2] == (Status.SUCCESS, [])
+
+
+def test_a_target_gone_with_a_grasp_into_the_target_area_is_fetched(tracker):
+    # the knife (a target) leant on the target bowl; its grasp took the bowl along
+    tracker(scene((0, "bowl", 100), (1, "knife", 105), (2, "plate", 300)), targets="0,1")
+    assert tracker(scene((3, "plate", 300)), targets="0,1", removed=[1])[:2] == (Status.SUCCESS, [])
+
+
+def test_a_target_taken_for_gone_with_a_grasp_that_was_only_missed_is_found_again(tracker):
+    tracker(scene((0, "bowl", 100), (1, "knife", 105), (2, "plate", 300)), targets="0,1")
+    tracker(scene((3, "plate", 300)), targets="0,1", removed=[1])
+    assert tracker(scene((4, "bowl", 100), (3, "plate", 300)), targets="0,1")[:2] == (Status.SUCCESS, [4])
+
+
+def test_a_target_that_vanished_away_from_the_grasp_is_still_looked_for(tracker):
+    tracker(scene((0, "bowl", 100), (1, "knife", 300)), targets="0,1")
+    status, ids, error = tracker(scene(), targets="0,1", removed=[1])
+    assert status is Status.FAILURE and "no remaining target visible" in error

@@ -252,6 +252,7 @@ class UpdateTargets(SyncAction):
         levels = stack_levels(scene)
         table: list[dict] | None
         counts: list[dict[str, int]]  # objects per category in each of the last frames, less those taken since
+        grasped = None  # (box, went to the target area) of the object the last grasp took
         if memory is None:
             targets: list[dict] = []
             for item in spec:
@@ -276,7 +277,13 @@ class UpdateTargets(SyncAction):
                 counts = [dict(c) for c in memory.get("counts", ())]
             else:  # a list of targets, as earlier versions kept it
                 targets, table, fetched, counts = [dict(t) for t in memory], None, [], []
-            removed = set(self.get_input("removed") or ())
+            removed_ids = list(self.get_input("removed") or ())
+            removed = set(removed_ids)
+            # the grasped object (the first id) and where the grasp took it: a target goes to the
+            # target area, anything else to the non-target area
+            if removed_ids and table is not None:
+                box = next((o.get("bbox") for o in table if o.get("id") == removed_ids[0]), None)
+                grasped = (box, any(t.get("id") == removed_ids[0] for t in targets))
             if removed:
                 fetched += [{"category": t["category"], "bbox": t.get("bbox"), "age": 0}
                             for t in targets if t.get("id") in removed]
@@ -287,6 +294,7 @@ class UpdateTargets(SyncAction):
                     counts = [{c: max(0, n - taken.count(c)) for c, n in frame.items()} for frame in counts]
             self.set_output("removed", [])  # ids of the previous scene: apply them once
         previous_ids = [t.get("id") for t in targets]
+        previous_boxes = [t.get("bbox") for t in targets]
         # the other objects seen on the table before: a target is none of them
         others = [o for o in table or () if o.get("id") is not None and o["id"] not in previous_ids]
         for target, obj_id in zip(targets, match_targets(targets, scene, others=others, levels=levels)):
@@ -295,6 +303,19 @@ class UpdateTargets(SyncAction):
                 target["id"] = None
             else:
                 target.update(bbox=_box(scene.object(obj_id)), id=obj_id, missing=0, level=levels.get(obj_id))
+        if grasped is not None and grasped[0] is not None and grasped[1]:
+            # A target gone in the first frame after a grasp into the target area of an object
+            # its box overlapped went with that grasp (a nest's other bowl, a cup under its
+            # spoon): it is fetched, and found again like any fetched target if it was only
+            # missed.  (Gone with a grasp into the other area, it is looked for and then lost.)
+            taken = [k for k, (t, old, box) in enumerate(zip(targets, previous_ids, previous_boxes))
+                     if t["id"] is None and old is not None and t["missing"] == 1 and _overlap(box, grasped[0])]
+            fetched += [{"category": targets[k]["category"], "bbox": previous_boxes[k], "age": 0} for k in taken]
+            gone = [targets[k]["category"] for k in taken]
+            if table is not None:
+                table = [o for o in table if o.get("id") not in {previous_ids[k] for k in taken}]
+            counts = [{c: max(0, n - gone.count(c)) for c, n in frame.items()} for frame in counts]
+            targets = [t for k, t in enumerate(targets) if k not in taken]
         if fetched and table is not None and counts:
             claimed = {t["id"] for t in targets if t["id"] is not None}
             # a remaining target seen again explains its own old entry on the table
@@ -340,6 +361,13 @@ class UpdateTargets(SyncAction):
             return self.fail(f"nothing in sight in this frame ({empty} of {max_missing} looks before the table "
                              "counts as clear)")
         return Status.SUCCESS
+
+
+def _overlap(a, b) -> bool:
+    """Whether two boxes (x1 y1 x2 y2) share any area."""
+    if a is None or b is None:
+        return False
+    return min(a[2], b[2]) > max(a[0], b[0]) and min(a[3], b[3]) > max(a[1], b[1])
 
 
 def _entry(obj, levels: dict[int, int]) -> dict:
