@@ -220,6 +220,9 @@ class UpdateTargets(SyncAction):
     ``memory`` is the node's own state (opaque to the tree): a dict, or a plain list of targets as
     earlier versions wrote it (then comebacks are looked for from the next frame on).
 
+    A target that vanished in the first frame after a grasp into the target area, its box
+    overlapping the grasped object's, went with that grasp (a nest's other bowl): fetched.
+
     With ``all`` every object in sight is a target; once the table looked empty, FAILURE (look
     again) until ``max_missing`` frames in a row showed it so: a missed detection of the last
     object must not end the task.
@@ -341,7 +344,6 @@ class UpdateTargets(SyncAction):
         if targets and not ids:
             return self.fail(f"no remaining target visible in this frame ({', '.join(t['category'] for t in targets)})")
         return Status.SUCCESS
-
 
     def _everything(self, scene: SceneGraph, max_missing: int) -> Status:
         """``all``: every object in sight is a target.  A frame that shows nothing after one that
