@@ -268,6 +268,19 @@ def test_closed_loop_single_target_with_a_failed_first_grasp(robot):
 
 
 @pytest.mark.slow
+def test_calibration_refuses_negative_trial_counts(tmp_path, capsys):
+    import argparse
+
+    from plugins.robots.sapien_ur5e.calibration import CalibrateGrasps
+
+    command = CalibrateGrasps()
+    parser = argparse.ArgumentParser()
+    command.add_arguments(parser)
+    assert command.run(parser.parse_args(["--alone-trials", "-1", "--out", str(tmp_path)])) == 2
+    assert "--alone-trials must not be negative" in capsys.readouterr().err
+    assert not (tmp_path / "grasp_success_rates.json").exists()
+
+
 def test_calibration_writes_a_capability_file_the_planners_read(tmp_path):
     import argparse
 
@@ -278,13 +291,14 @@ def test_calibration_writes_a_capability_file_the_planners_read(tmp_path):
     parser = argparse.ArgumentParser()
     command.add_arguments(parser)
     args = parser.parse_args(["--trials", "2", "--categories", "apple,fork,saucer", "--carry-trials", "2",
-                              "--image-size", "320x240", "--out", str(tmp_path)])
+                              "--alone-trials", "2", "--image-size", "320x240", "--out", str(tmp_path)])
     assert command.run(args) == 0
     data = __import__("json").loads((tmp_path / "grasp_success_rates.json").read_text())
     assert data["provisional"] is False and data["trials"] == 2 and data["carry_trials"] == 2
     assert set(data["categories"]) == {"apple", "fork", "saucer"}
     assert data["categories"]["saucer"]["carry_trials"] == 2 and "carry" not in data["categories"]["apple"]
     assert set(data["categories"]["saucer"].get("carry_by_child", {})) <= {"cup"}
+    assert set(data["categories"]["saucer"].get("child_alone", {})) <= {"cup"}
     capabilities = Capabilities.load(tmp_path / "grasp_success_rates.json")
     # the recall file is still provisional (the perception issue measures it); the grasp rates are not
     assert 0.0 < capabilities.grasp("apple") <= 1.0 and capabilities.grasp_rates["apple"] == data["categories"]["apple"]["grasp"]

@@ -416,6 +416,10 @@ class CalibrateGrasps(Command):
             print(f"error: {'unknown categories ' + ', '.join(unknown) if unknown else '--trials must be at least 1'}",
                   file=sys.stderr)
             return 2
+        negative = [name for name, n in (("--carry-trials", args.carry_trials), ("--alone-trials", args.alone_trials)) if n < 0]
+        if negative:
+            print(f"error: {negative[0]} must not be negative (0 skips that measurement)", file=sys.stderr)
+            return 2
         width, _, height = args.image_size.partition("x")
         started = time.monotonic()
         if args.carry_only is not None:
