@@ -319,6 +319,7 @@ class UpdateTargets(SyncAction):
                 table = [o for o in table if o.get("id") not in {previous_ids[k] for k in taken}]
             counts = [{c: max(0, n - gone.count(c)) for c, n in frame.items()} for frame in counts]
             targets = [t for k, t in enumerate(targets) if k not in taken]
+            previous_ids = [old for k, old in enumerate(previous_ids) if k not in taken]  # still one per target
         if fetched and table is not None and counts:
             claimed = {t["id"] for t in targets if t["id"] is not None}
             # a remaining target seen again explains its own old entry on the table
