@@ -292,9 +292,7 @@ class UpdateTargets(SyncAction):
                             for t in targets if t.get("id") in removed]
                 targets = [t for t in targets if t.get("id") not in removed]
                 if table is not None:  # what the grasp took away is no longer on the table
-                    taken = [o["category"] for o in table if o.get("id") in removed]
-                    table = [o for o in table if o.get("id") not in removed]
-                    counts = [{c: max(0, n - taken.count(c)) for c, n in frame.items()} for frame in counts]
+                    table, counts = _taken_off(table, counts, removed)
             self.set_output("removed", [])  # ids of the previous scene: apply them once
         previous_ids = [t.get("id") for t in targets]
         previous_boxes = [t.get("bbox") for t in targets]
@@ -314,10 +312,8 @@ class UpdateTargets(SyncAction):
             taken = [k for k, (t, old, box) in enumerate(zip(targets, previous_ids, previous_boxes))
                      if t["id"] is None and old is not None and t["missing"] == 1 and _overlap(box, grasped[0])]
             fetched += [{"category": targets[k]["category"], "bbox": previous_boxes[k], "age": 0} for k in taken]
-            gone = [targets[k]["category"] for k in taken]
             if table is not None:
-                table = [o for o in table if o.get("id") not in {previous_ids[k] for k in taken}]
-            counts = [{c: max(0, n - gone.count(c)) for c, n in frame.items()} for frame in counts]
+                table, counts = _taken_off(table, counts, {previous_ids[k] for k in taken})
             targets = [t for k, t in enumerate(targets) if k not in taken]
             previous_ids = [old for k, old in enumerate(previous_ids) if k not in taken]  # still one per target
         if fetched and table is not None and counts:
@@ -364,6 +360,14 @@ class UpdateTargets(SyncAction):
             return self.fail(f"nothing in sight in this frame ({empty} of {max_missing} looks before the table "
                              "counts as clear)")
         return Status.SUCCESS
+
+
+def _taken_off(table: list[dict], counts: list[dict[str, int]], ids) -> tuple[list[dict], list[dict[str, int]]]:
+    """The table without the objects ``ids`` (of the last frame) a grasp took away, and the
+    per-frame counts of each category less them."""
+    taken = [o["category"] for o in table if o.get("id") in ids]
+    return ([o for o in table if o.get("id") not in ids],
+            [{c: max(0, n - taken.count(c)) for c, n in frame.items()} for frame in counts])
 
 
 def _overlap(a, b) -> bool:

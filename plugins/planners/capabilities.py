@@ -30,8 +30,6 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any, Mapping
 
-import numpy as np
-
 from executive.messages import MessageError
 
 from .scene_generator import CUTLERY, FRUIT
@@ -50,16 +48,11 @@ def kind_of(category: str) -> str | None:
     return _KINDS.get(category)
 
 
-def _probability(value: Any, where: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0.0 < float(value) <= 1.0:
-        raise MessageError(where, f"expected a probability in (0, 1], got {value!r}")
-    return float(value)
-
-
-def _share(value: Any, where: str) -> float:
-    """A probability that may be 0 (a drag that never happened)."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0.0 <= float(value) <= 1.0:
-        raise MessageError(where, f"expected a probability in [0, 1], got {value!r}")
+def _probability(value: Any, where: str, zero: bool = False) -> float:
+    """A probability in (0, 1], or in [0, 1] with ``zero`` (a drag that never happened)."""
+    number = isinstance(value, (int, float)) and not isinstance(value, bool)
+    if not number or not ((0.0 <= value) if zero else (0.0 < value)) or value > 1.0:
+        raise MessageError(where, f"expected a probability in {'[0' if zero else '(0'}, 1], got {value!r}")
     return float(value)
 
 
@@ -161,7 +154,7 @@ class Capabilities:
                 raise MessageError(f"{where}.child_alone", f"expected {{child category: {{'grasp': p, 'drag': q}}}}, got {lone!r}")
             for child, value in lone.items():
                 alone[(name, str(child))] = (_probability(value.get("grasp"), f"{where}.child_alone.{child}.grasp"),
-                                             _share(value.get("drag", 0.0), f"{where}.child_alone.{child}.drag"))
+                                             _probability(value.get("drag", 0.0), f"{where}.child_alone.{child}.drag", zero=True))
         # kind-level rates for categories the file does not list: the measured categories'
         # grasp mean per kind, and per carrier the rate of each child kind (calibrated per kind,
         # so every listed child of one kind has the same rate; the mean keeps hand-written files sane)
@@ -186,7 +179,7 @@ class Capabilities:
             carry_by_kind=MappingProxyType({k: sum(v) / len(v) for k, v in kind_carries.items()}),
             grasp_by_kind=MappingProxyType({k: sum(v) / len(v) for k, v in kind_grasps.items()}),
             alone_by_child=MappingProxyType(alone),
-            alone_by_kind=MappingProxyType({k: tuple(float(x) for x in np.mean(v, axis=0)) for k, v in kind_alone.items()}),
+            alone_by_kind=MappingProxyType({k: tuple(sum(x) / len(v) for x in zip(*v)) for k, v in kind_alone.items()}),
             recalls=MappingProxyType(recalls),
             default_grasp=d_grasp,
             default_carry=d_carry,

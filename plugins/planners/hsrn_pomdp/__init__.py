@@ -252,12 +252,17 @@ def _loop_free(carrier: dict[int, int]) -> dict[int, int]:
     """``carrier`` without the edges that close a loop (a sampled SRT may hold a cycle)."""
     out: dict[int, int] = {}
     for c in sorted(carrier):
-        y = carrier[c]
-        while y in out and y != c:
-            y = out[y]
-        if y != c:
+        if not _closes_loop(out, c, carrier[c]):
             out[c] = carrier[c]
     return out
+
+
+def _closes_loop(parent_of: dict[int, int], child: int, parent: int) -> bool:
+    """Whether the edge ``parent -> child`` would close a loop in ``parent_of`` (child -> parent)."""
+    y = parent
+    while y in parent_of and y != child:
+        y = parent_of[y]
+    return y == child
 
 
 class _Search:
@@ -287,15 +292,15 @@ class _Search:
         # carry_rate[p, x]: x stays on carrier p while p is carried (may depend on x's category)
         self.carry_rate = np.array([[caps.carry(c, d) for d in cats] for c in cats])
         self.recall = np.array([caps.recall(c) for c in cats])
-        # P(p is u's only support and that support is stable)
+        # P(p is u's only support and that support is stable), whatever p and u are; a carry
+        # needs p and u in the same group too
         log_free = np.log(np.clip(1.0 - sup, 1e-300, None))
         others_free = np.exp(log_free.sum(axis=0)[None, :] - log_free)
-        self.p_carry = np.where(same, belief.stable * g[:, None], 0.0) * others_free
-        np.fill_diagonal(self.p_carry, 0.0)
-        # P(p is u's only, stable support) whatever p and u are, and drag[p, u]: a grasp of u
-        # alone lifts p too (the robot's measured capability; 0 where it never happened)
         self.p_rest = belief.stable * g[:, None] * others_free
         np.fill_diagonal(self.p_rest, 0.0)
+        self.p_carry = np.where(same, self.p_rest, 0.0)
+        # drag[p, u]: a grasp of u alone lifts p too (the robot's measured capability; 0 where it
+        # never happened)
         self.drag = np.array([[caps.drag(c, d) for d in cats] for c in cats])
         # A non-target grasped off the target it likely rests on: the robot's rate for that child
         # on that supporter (a spoon in a bowl), mixed with its own by the belief.  Only there:
@@ -504,10 +509,7 @@ class _Search:
                 candidates.append((best, u, best_p))
         parent_of: dict[int, int] = {}
         for _, u, p in sorted(candidates, key=lambda c: (-c[0], c[1])):
-            y = p
-            while y in parent_of and y != u:
-                y = parent_of[y]
-            if y != u:  # accepting p -> u closes no loop
+            if not _closes_loop(parent_of, u, p):
                 parent_of[u] = p
         self._add_cross_edges(relevant, parent_of)
         return self._finish(targets, relevant, parent_of)
@@ -525,12 +527,7 @@ class _Search:
                 continue
             rests = [(self.p_rest[t, u], t) for t in sorted(relevant) if self.is_target[t]]
             q, t = max(rests, key=lambda item: (item[0], -item[1]), default=(0.0, None))
-            if t is None or q < _CANDIDATE_MIN:
-                continue
-            y = t
-            while y in parent_of and y != u:
-                y = parent_of[y]
-            if y != u:
+            if t is not None and q >= _CANDIDATE_MIN and not _closes_loop(parent_of, u, t):
                 parent_of[u] = t
                 self.p_carry[t, u] = self.p_rest[t, u]
 

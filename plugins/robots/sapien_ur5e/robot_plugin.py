@@ -411,7 +411,7 @@ class SapienUR5eRobot(RobotPlugin):
 
     def object_position(self, index: int) -> np.ndarray:
         """World position of an object (privileged: for evaluation)."""
-        return _numpy(self.env.objects[index]._objs[0].get_pose().p).reshape(-1)[:3]
+        return np.asarray(_numpy(self.env.objects[index]._objs[0].get_pose().p), dtype=float).reshape(-1)[:3]
 
     # ------------------------------------------------------------------ execute
     def execute(self, action: GraspAction) -> GraspResult:
@@ -719,7 +719,7 @@ class SapienUR5eRobot(RobotPlugin):
         moved, areas = [], {}
         for k in sorted(before):
             if not env.on_table(k):
-                p = np.asarray(env.objects[k]._objs[0].get_pose().p, dtype=float)
+                p = self.object_position(k)
                 moved.append(k)
                 areas[self.object_name(k)] = area_of(p) or "dropped"
                 self.placements[k] = areas[self.object_name(k)]
