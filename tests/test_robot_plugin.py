@@ -38,6 +38,24 @@ def test_options_are_checked():
         parse_object_range("six")
     with pytest.raises(PluginError):
         SapienUR5eRobot(image_width=2)
+    with pytest.raises(PluginError, match="scene_set"):
+        SapienUR5eRobot(scene_set="kitchen")
+
+
+def test_a_reset_draws_from_its_scene_set_and_the_choice_does_not_stick(robot):
+    robot.reset(SceneSpec(seed=5, options={"scene_set": "paper", "objects": 4}))
+    paper = {robot.env.plan.objects[k].category for k in range(len(robot.env.plan.objects))}
+    assert paper <= {"bowl", "mug", "spoon", "fork", "knife", "apple", "banana", "orange", "lemon", "pear"}
+    with pytest.raises(PluginError, match="unknown categories"):
+        robot.reset(SceneSpec(seed=5, options={"categories": ["teapot"]}))
+    with pytest.raises(PluginError, match="unknown scene_set"):
+        robot.reset(SceneSpec(seed=5, options={"scene_set": "kitchen"}))
+    # a later reset without options draws from every category again
+    drawn = set()
+    for seed in range(6):
+        robot.reset(SceneSpec(seed=seed, options={"objects": 6}))
+        drawn |= {o.category for o in robot.env.plan.objects}
+    assert drawn & {"plate", "saucer", "glass", "cup", "bread"}
 
 
 def _candidate(kind="top_down", position=(0.3, 0.1, 0.03), opening=0.06):

@@ -75,3 +75,22 @@ def test_clutter_can_be_forced_and_starts_without_overlap():
                 lo, hi = np.maximum(a.min(0), b.min(0)), np.minimum(a.max(0), b.max(0))
                 # bounding spheres are apart, so boxes may touch but never overlap deeply
                 assert np.any(hi - lo < 0.05)
+
+
+def test_the_paper_scene_set_stacks_bowls_mugs_cutlery_and_fruit():
+    # the paper's robot scenes (its Fig. 8): bowls, mugs, tableware and fruit, stacked in order
+    from plugins.robots.sapien_ur5e.scene_sampler import SCENE_SETS
+
+    paper = SCENE_SETS["paper"]
+    config = SceneSamplerConfig(num_objects=(3, 6), clutter_probability=0.0, **paper)
+    stacked = 0
+    for seed in range(40):
+        plan = sample_scene(np.random.default_rng(seed), config, seed=seed)
+        assert {o.category for o in plan.objects} <= set(paper["categories"])
+        assert "plate" not in {o.category for o in plan.objects}
+        stacked += sum(1 for o in plan.objects if o.pattern != "single")
+        assert 3 <= len(plan.objects) <= 6
+    total_random = sum(sum(1 for o in sample_scene(np.random.default_rng(s), SceneSamplerConfig(num_objects=(3, 6),
+                       clutter_probability=0.0), seed=s).objects if o.pattern != "single") for s in range(40))
+    # more objects take part in a stack than in the sampler's own mix
+    assert stacked > total_random

@@ -1,6 +1,8 @@
 """``executive eval episodes``: closed-loop episodes on the simulated UR5e (paper Table III).
 
-For each of ``--scenes`` scenes (3-6 objects, seeds ``--seed`` on) and each task -- ST (one
+For each of ``--scenes`` scenes (3-6 objects, seeds ``--seed`` on, from the ``--scene-set``:
+``random``, the sampler's mix over every category, or ``paper``, bowls, mugs, cutlery and fruit
+stacked in order as in the paper's robot experiment) and each task -- ST (one
 target), MT (two targets), TC (clear the table) -- every planner runs the task tree of that
 task (``trees/single_target.xml``, ``multiple_targets.xml``, ``clear_table.xml``) with the
 ORACLE perception (privileged: ground truth through the noise model, ``--noise`` moderate by
@@ -287,6 +289,9 @@ class EvalEpisodes(Command):
         parser.add_argument("--planners", default="traversal,hsrn_pomdp", help="planners, comma-separated")
         parser.add_argument("--noise", default="moderate", help="oracle noise level (default: moderate)")
         parser.add_argument("--objects", default="3-6", help="objects per scene (default: 3-6)")
+        parser.add_argument("--scene-set", default="random", choices=("random", "paper"),
+                            help="random: every category in the sampler's pattern mix (default); paper: bowls, mugs, "
+                                 "cutlery and fruit stacked in order, as the paper's robot experiment (its Fig. 8)")
         parser.add_argument("--max-grasps", type=int, default=15, help="grasp guard per episode (default: 15)")
         parser.add_argument("--image-size", default="640x480", help="camera image WxH (default: 640x480)")
         parser.add_argument("--success-rates", type=Path, default=None,
@@ -319,7 +324,7 @@ class EvalEpisodes(Command):
         try:
             for s in range(args.scenes):
                 seed = args.seed + s
-                robot.reset(SceneSpec(seed=seed))
+                robot.reset(SceneSpec(seed=seed, options={"scene_set": args.scene_set}))
                 robot.observe()
                 truth = robot.ground_truth()
                 if not truth.objects:
@@ -355,7 +360,7 @@ class EvalEpisodes(Command):
         result = {"perception": "oracle (PRIVILEGED: simulator ground truth through the noise model)", "noise": args.noise,
                   "scenes": args.scenes, "first_seed": args.seed,
                   "success_rates": str(args.success_rates) if args.success_rates else "planners' packaged file",
-                  "objects": args.objects, "table": table, "time_saving_percent_vs_traversal": saving,
+                  "objects": args.objects, "scene_set": args.scene_set, "table": table, "time_saving_percent_vs_traversal": saving,
                   "time_saving_on_scenes_both_completed": paired,
                   "grasps_saved_with_an_ideal_robot_percent": ideal_saving,
                   "wall_s": round(wall, 1), "episodes": len(episodes),
@@ -363,7 +368,8 @@ class EvalEpisodes(Command):
         (args.out / "table3.json").write_text(json.dumps(result, indent=2))
         lines = ["# Table III: closed-loop episodes (simulated UR5e)", "",
                  f"Perception: **oracle (privileged ground truth + {args.noise} noise)**, not a learned model. "
-                 f"{args.scenes} scenes of {args.objects} objects from seed {args.seed}; HSRN success rates: "
+                 f"{args.scenes} scenes of {args.objects} objects from seed {args.seed}, scene set "
+                 f"`{args.scene_set}`; HSRN success rates: "
                  f"{result['success_rates']}; wall time {wall:.0f} s ({result['wall_s_per_episode']} s per episode), "
                  f"peak RSS {peak_mb:.0f} MB.", "",
                  "| task | planner | success | clean success | mean grasps | mean time (sim s) | mean wall s "

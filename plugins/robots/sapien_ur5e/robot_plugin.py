@@ -173,15 +173,22 @@ class SapienUR5eRobot(RobotPlugin):
     (default 640 x 480, the D435i colour stream; smaller sizes are resized with intrinsics
     scaled), ``camera_noise`` (depth noise and dropouts, default true), ``seed`` (camera noise
     draws), ``clutter_probability`` (share of unordered scenes, default 0: the tasks are about
-    orderly stacking), ``settle_time`` (s), ``min_visible_pixels`` (ground truth lists only objects
+    orderly stacking), ``scene_set`` (``random``: every category in the sampler's pattern mix;
+    ``paper``: bowls, mugs, cutlery and fruit in stacks, the paper's Fig. 8; a reset's
+    ``scene_set`` option overrides it), ``settle_time`` (s), ``min_visible_pixels`` (ground truth lists only objects
     the image shows with at least this many pixels), ``report_dir`` (per-step records).
     """
 
     def __init__(self, objects: Any = "3-6", image_width: int = 640, image_height: int = 480,
                  camera_noise: bool = True, seed: int = 0, clutter_probability: float = 0.0,
                  settle_time: float = 2.5, min_visible_pixels: int = 60, report_dir: str | None = None,
-                 include: Any = None, grasp_planner: str = "grasp_pose"):
+                 include: Any = None, grasp_planner: str = "grasp_pose", scene_set: str = "random"):
+        from .scene_sampler import SCENE_SETS
+
         self.object_range = parse_object_range(objects)
+        if scene_set not in SCENE_SETS:
+            raise PluginError(f"unknown scene_set {scene_set!r} (one of {', '.join(SCENE_SETS)})")
+        self.scene_set = scene_set
         self.image_size = (int(image_width), int(image_height))
         if not (16 <= self.image_size[0] <= 1920 and 16 <= self.image_size[1] <= 1080):
             raise PluginError(f"image size {self.image_size[0]}x{self.image_size[1]} is out of range")
@@ -225,7 +232,8 @@ class SapienUR5eRobot(RobotPlugin):
         return self._env
 
     def reset(self, spec: SceneSpec) -> None:
-        from .scene_sampler import SceneSamplerConfig
+        from .scene_sampler import SCENE_SETS, SceneSamplerConfig
+        from .tableware import CATEGORIES
 
         if self._env is None:
             self._make_env()
@@ -236,14 +244,22 @@ class SapienUR5eRobot(RobotPlugin):
 
             plan = isolated_plan(str(options.pop("isolated")), spec.seed)
         low, high = parse_object_range(options.pop("objects", list(self.object_range)))
-        config = self._env.sampler_config
-        categories = tuple(options.pop("categories", config.categories))
+        scene_set = str(options.pop("scene_set", self.scene_set))
+        if scene_set not in SCENE_SETS:
+            raise PluginError(f"unknown scene_set {scene_set!r} (one of {', '.join(SCENE_SETS)})")
+        drawn_from = SCENE_SETS[scene_set]
+        # every reset starts from the set's categories: an earlier reset's choice does not stick
+        categories = tuple(options.pop("categories", drawn_from.get("categories", CATEGORIES)))
+        unknown = [c for c in categories if c not in CATEGORIES]
+        if unknown or not categories:
+            raise PluginError(f"unknown categories: {', '.join(unknown) or 'none given'}")
         include = _category_list(options.pop("include", None)) or self.include
         if options:
             raise PluginError(f"unknown scene options: {', '.join(sorted(options))} "
-                              "(known: objects, categories, include, isolated)")
+                              "(known: objects, scene_set, categories, include, isolated)")
         self._env.sampler_config = SceneSamplerConfig(num_objects=(low, high), clutter_probability=self.clutter_probability,
-                                                      categories=categories, area=config.area)
+                                                      categories=categories, area=self._env.sampler_config.area,
+                                                      pattern_weights=drawn_from.get("pattern_weights"))
         if plan is None and include:
             plan = self._plan_including(spec.seed, include)
         self._env.reset(seed=int(spec.seed), options={} if plan is None else {"plan": plan})

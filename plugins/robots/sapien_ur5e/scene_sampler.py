@@ -26,6 +26,7 @@ from .tableware import CATEGORIES, CUTLERY, ObjectModel, make_object
 
 __all__ = [
     "PATTERNS",
+    "SCENE_SETS",
     "PlacedObject",
     "ScenePlan",
     "SceneSamplerConfig",
@@ -288,6 +289,21 @@ PATTERNS: dict[str, tuple[Callable, float]] = {
     "cutlery_across": (_cutlery_across, 1.0),
     "fruit_leaning": (_fruit_leaning, 0.6),
     "single": (_single, 0.6),
+}
+
+
+# Named scene sets: which categories a scene may use and how often each pattern is drawn.
+# "random" is the sampler's own mix over every category (plates, saucers, glasses, bread...).
+# "paper" follows the paper's robot experiment (Sec. IV-E, Fig. 8): "bowls, mugs, tableware, and
+# fruits, that are stacked on the operating table in an orderly manner" -- no plates or saucers,
+# and the draw favours stacks (things in bowls and mugs, nests) over lone objects.
+SCENE_SETS: dict[str, dict] = {
+    "random": {},
+    "paper": {
+        "categories": ("bowl", "mug", "spoon", "fork", "knife", "apple", "banana", "orange", "lemon", "pear"),
+        "pattern_weights": (("nested_bowls", 1.0), ("fruit_in_bowl", 1.2), ("cutlery_in_container", 1.2),
+                            ("cutlery_across", 0.5), ("fruit_leaning", 0.3), ("single", 0.2)),
+    },
 }
 
 
