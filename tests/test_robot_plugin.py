@@ -58,6 +58,20 @@ def test_a_reset_draws_from_its_scene_set_and_the_choice_does_not_stick(robot):
     assert drawn & {"plate", "saucer", "glass", "cup", "bread"}
 
 
+def test_a_robot_made_for_the_paper_scene_set_resets_to_it_without_options():
+    # the task trees reset the robot with a seed only: the set must be the robot's own option
+    from plugins.robots.sapien_ur5e.robot_plugin import SapienUR5eRobot
+    from plugins.robots.sapien_ur5e.scene_sampler import SCENE_SETS
+
+    robot = SapienUR5eRobot(objects="3-6", image_width=64, image_height=48, camera_noise=False, scene_set="paper")
+    try:
+        for seed in range(3):
+            robot.reset(SceneSpec(seed=seed))
+            assert {o.category for o in robot.env.plan.objects} <= set(SCENE_SETS["paper"]["categories"])
+    finally:
+        robot.close()
+
+
 def _candidate(kind="top_down", position=(0.3, 0.1, 0.03), opening=0.06):
     from plugins.robots.sapien_ur5e.perception_grasp import GraspCandidate, _frame
 

@@ -316,7 +316,7 @@ class EvalEpisodes(Command):
             return 2
         width, _, height = args.image_size.partition("x")
         robot = _EpisodeRobot(SapienUR5eRobot(objects=args.objects, image_width=int(width), image_height=int(height),
-                                              seed=args.seed))
+                                              seed=args.seed, scene_set=args.scene_set))
         args.out.mkdir(parents=True, exist_ok=True)
         episodes: list[dict] = []
         started = time.monotonic()
@@ -324,7 +324,7 @@ class EvalEpisodes(Command):
         try:
             for s in range(args.scenes):
                 seed = args.seed + s
-                robot.reset(SceneSpec(seed=seed, options={"scene_set": args.scene_set}))
+                robot.reset(SceneSpec(seed=seed))
                 robot.observe()
                 truth = robot.ground_truth()
                 if not truth.objects:
