@@ -307,3 +307,64 @@ def test_leaning_knife_is_gripped_where_the_pads_land_on_the_table_not_at_the_bo
     assert grasp.position[0] < 0.0
     assert grasp.position[2] - PAD_HALF_LENGTH == pytest.approx(0.0, abs=0.003)
     assert abs(float(np.dot(grasp.rotation[:2, 1], [1.0, 0.0]))) < 0.15  # jaws across the knife
+
+
+def spoon_leaning_in_bowl(bowl_centre=(0.1, 0.0), tilt_deg=30.0, length=0.19, step=0.0008):
+    """A utensil with its head on a bowl's floor and its handle rising along +x past the rim into the air.
+
+    Returns (utensil points, bowl points, the handle's high end on its upper surface, face normal)."""
+    tilt = np.radians(tilt_deg)
+    direction = np.array([np.cos(tilt), 0.0, np.sin(tilt)])
+    face = np.array([-np.sin(tilt), 0.0, np.cos(tilt)])
+    low_end = np.array([bowl_centre[0] - 0.03, bowl_centre[1], 0.012])
+    s, t = np.meshgrid(np.arange(0.0, length, step), np.arange(-0.007, 0.007, step))
+    s, t = s.reshape(-1, 1), t.reshape(-1, 1)
+    utensil = low_end + s * direction + t * np.array([0.0, 1.0, 0.0])
+    return utensil, bowl_points(centre=bowl_centre, rim=0.07, height=0.065), low_end + length * direction, face
+
+
+def test_a_utensil_leaning_in_a_bowl_is_pinched_across_its_faces_at_its_raised_end():
+    from plugins.robots.sapien_ur5e.perception_grasp import HANDLE_END_INSET, grasp_candidates
+
+    pose = camera_pose(eye=np.array([-0.32, 0.0, 0.62]))
+    utensil, bowl, high_end, face = spoon_leaning_in_bowl(bowl_centre=(-0.05, 0.0))
+    depth, _ = render(np.concatenate([utensil, bowl]), pose)
+    _, bbox = render(utensil, pose)
+    candidates = grasp_candidates("spoon", bbox, depth, K, pose, strategy="handle_end")
+    assert candidates and all(c.kind == "handle_end" for c in candidates)
+    direction = np.array([np.cos(np.radians(30)), 0.0, np.sin(np.radians(30))])
+    expected = high_end - direction * HANDLE_END_INSET
+    for c in candidates:
+        # on the handle near its end (the mid-plane lies a hair under the seen surface)
+        assert np.linalg.norm(c.position - expected) < 0.008
+        # the jaws close along the faces' normal; every approach runs square to it
+        assert abs(float(c.rotation[:, 1] @ face)) > 0.97
+        assert abs(float(c.approach @ face)) < 0.1
+    # the first comes in along the handle from its end, downwards
+    assert float(candidates[0].approach @ direction) < -0.97
+
+
+def test_a_utensil_whose_end_rests_on_a_rim_gets_no_handle_end_grasp():
+    from plugins.robots.sapien_ur5e.perception_grasp import grasp_candidates
+
+    pose = camera_pose()
+    knife, bowl = knife_leaning_into_bowl()
+    # the end lies on the rim itself, not above the bowl's inside
+    knife = knife[knife[:, 0] < 0.045]
+    depth, _ = render(np.concatenate([knife, bowl]), pose)
+    _, bbox = render(knife, pose)
+    assert grasp_candidates("knife", bbox, depth, K, pose, strategy="handle_end") == []
+    # and a plate has no handle
+    with pytest.raises(ValueError, match="cutlery"):
+        grasp_candidates("plate", bbox, depth, K, pose, strategy="handle_end")
+
+
+def test_a_rim_circle_comes_from_the_visible_arc_of_a_cut_off_bowl():
+    from plugins.robots.sapien_ur5e.perception_grasp import _rim_circle
+
+    angles = np.radians(np.linspace(-60, 60, 200))  # only a third of the rim in sight
+    ring = np.stack([0.02 + 0.075 * np.cos(angles), -0.01 + 0.075 * np.sin(angles), np.full(200, 0.064)], axis=1)
+    inside = np.array([[0.02, -0.01, 0.01]])
+    centre, radius = _rim_circle(np.concatenate([ring, inside]), top_z=0.065)
+    assert np.allclose(centre, [0.02, -0.01], atol=0.002) and radius == pytest.approx(0.075, abs=0.002)
+    assert _rim_circle(inside, top_z=0.065) is None

@@ -33,6 +33,11 @@ PAD_HALF_LENGTH = 0.025  # the pads reach this far past the TCP along the approa
 MAX_STROKE = 0.140
 MIN_POINTS = 20
 # fingertips half a millimetre into the support under a utensil: pads that stop above the table
+# a box this close to the image border is cut off by it; a round rim's ring is the points this
+# far under its top, and its radius lies in this range (a cup's to a large bowl's)
+EDGE_PX = 2
+RIM_RING_DEPTH = 0.006
+RIM_RADIUS_RANGE = (0.025, 0.11)
 # ride up over a 4 mm handle's edge and close on nothing (calibration: 0/20 at +6 mm, ~9/10 here)
 CUTLERY_FINGERTIP_CLEARANCE = -0.0005
 
@@ -49,7 +54,7 @@ class GraspCandidate:
     rotation: np.ndarray  # (3, 3) world-from-TCP: z = approach direction, y = jaw closing axis
     approach: np.ndarray  # (3,) unit, the direction the TCP moves in the last stretch
     opening: float  # metres between the pads before closing
-    kind: str  # "top_down", "side" or "rim"
+    kind: str  # "top_down", "side", "rim" or "handle_end"
     support_z: float
     top_z: float
     # the object's width between the jaws from the depth points (None where the jaws do not
@@ -116,8 +121,9 @@ def grasp_candidates(category: str, bbox, depth_mm: np.ndarray, intrinsics: np.n
                      robot_xy=(-0.62, 0.0), table_z: float = 0.0, strategy: str | None = None) -> list[GraspCandidate]:
     """Grasp candidates for the object in ``bbox``, best first (the two jaw orders of one grasp).
 
-    ``strategy`` (``side``, ``rim`` or ``top_down``) overrides the category's own approach: a mug
-    too close to the robot for a horizontal approach can still be pinched at its rim from above.
+    ``strategy`` (``side``, ``rim``, ``top_down`` or, for cutlery, ``handle_end``) overrides the
+    category's own approach: a mug too close to the robot for a horizontal approach can still be
+    pinched at its rim from above.  ``handle_end`` may give no candidate (the utensil lies low).
     """
     if category not in CATEGORIES:
         raise GraspError(f"unknown category {category!r}: no grasp strategy (known: {', '.join(CATEGORIES)})")
@@ -165,6 +171,17 @@ def grasp_candidates(category: str, bbox, depth_mm: np.ndarray, intrinsics: np.n
         # the rim is the outermost part of a bowl or plate, so the nearest visible point is the
         # outer rim edge on the line to the robot; aim a few millimetres inside it, at the wall
         rim_xy = centre_xy + np.array([-to_object[1], to_object[0]]) * lateral + to_object[:2] * (near_edge + 0.004)
+        h, w = depth_mm.shape
+        x1, y1, x2, y2 = (float(c) for c in bbox)
+        cut = x1 <= EDGE_PX or y1 <= EDGE_PX or x2 >= w - EDGE_PX or y2 >= h - EDGE_PX
+        if cut and category not in ("plate", "saucer"):
+            # the image cuts the object off (a bowl close to the robot shows no near rim): the
+            # nearest visible point is inside it; the circle through the rim's visible arc says
+            # where the near rim is
+            circle = _rim_circle(above, top_z)
+            if circle is not None:
+                rim_centre, rim_radius = circle
+                rim_xy = rim_centre - to_object[:2] * rim_radius
         if category not in ("plate", "saucer"):
             z = top_z - 0.02
         else:
@@ -187,6 +204,10 @@ def grasp_candidates(category: str, bbox, depth_mm: np.ndarray, intrinsics: np.n
     extent = np.array([np.percentile(centred @ long_axis[:2], q) for q in (2, 98)])
     side = np.array([np.percentile(centred @ short[:2], q) for q in (2, 98)])
     centre_xy = centre_xy + long_axis[:2] * extent.mean() + short[:2] * side.mean()
+    if strategy == "handle_end":
+        if category not in CUTLERY:
+            raise GraspError(f"a handle-end grasp is for cutlery, not a {category}")
+        return handle_end_candidates(bbox, depth_mm, intrinsics, camera_pose, support_z)
     if category in CUTLERY:
         utensil = _utensil_grip(bbox, depth_mm, intrinsics, camera_pose, support_z)
         if utensil is not None:
@@ -228,6 +249,36 @@ CUTLERY_HALF_OPENING = 0.03
 CUTLERY_AIR_GAP = 0.035
 CUTLERY_FLAT = 0.02  # a utensil no higher than this above the support lies flat on it
 CUTLERY_AIR_FINGERTIPS = 0.012
+# a raised utensil end pinched across its thickness: the pads' centre this far in from the end
+# (the pads reach 25 mm either side of it), half the handle's 4.5 mm, the jaws' opening, and
+# the length of handle next to the end whose upper surface gives its slope
+HANDLE_END_INSET = 0.024
+HANDLE_HALF_THICKNESS = 0.0025
+HANDLE_OPENING = 0.045
+HANDLE_FIT_LENGTH = 0.06
+HANDLE_APPROACH_ANGLES = (0.0, 45.0, 90.0)  # degrees from straight along the handle, either side
+# what shows beside the grip lies at least this far under the TCP, or the end rests on it (the
+# rim a utensil lies across: 0-12 mm; beyond a bowl's or a mug's rim: 16-107 mm); depth points
+# less than this under the handle's upper surface are the handle itself
+HANDLE_FINGER_DROP = 0.015
+HANDLE_OWN_DEPTH = 0.003
+
+
+def _rim_circle(points: np.ndarray, top_z: float):
+    """(centre xy, radius) of the circle through a round rim's points (those near ``top_z``), or None."""
+    ring = points[points[:, 2] > top_z - RIM_RING_DEPTH]
+    if len(ring) < MIN_POINTS:
+        return None
+    # algebraic least squares: x^2 + y^2 + D x + E y + F = 0 holds on a circle, and on an arc
+    x, y = ring[:, 0], ring[:, 1]
+    a = np.stack([x, y, np.ones_like(x)], axis=1)
+    (d, e, f), *_ = np.linalg.lstsq(a, -(x * x + y * y), rcond=None)
+    centre = np.array([-d / 2, -e / 2])
+    radius_sq = float(centre @ centre - f)
+    if radius_sq <= 0:
+        return None
+    radius = float(np.sqrt(radius_sq))
+    return (centre, radius) if RIM_RADIUS_RANGE[0] <= radius <= RIM_RADIUS_RANGE[1] else None
 
 
 def _pixels_and_points(bbox, depth_mm, intrinsics, camera_pose, grow: float = 0.0):
@@ -253,20 +304,12 @@ def _pixels_and_points(bbox, depth_mm, intrinsics, camera_pose, grow: float = 0.
     return u, v, cam @ camera_pose[:3, :3].T + camera_pose[:3, 3]
 
 
-def _utensil_grip(bbox, depth_mm, intrinsics, camera_pose, support_z: float):
-    """Where and how low to grip a raised utensil: (grip xy, long axis (3,), fingertip height), or None.
+def _utensil_band(bbox, depth_mm, intrinsics, camera_pose, support_z: float):
+    """A raised utensil's own depth points: (points, centre xy, axis xy, normal xy), or None.
 
-    None for a utensil that lies flat on its support (the volume-centroid grip of
-    :func:`grasp_candidates` takes those).
-
-    A utensil runs from corner to corner of its box; the box also holds whatever it lies on or
-    leans into (a bowl's rim, a mug).  The utensil's own pixels are those above the support near
-    the box diagonal with the most of them.  Along the utensil, each grip point is judged by what
-    the pads would come down on beside it: where the utensil lies on a surface the fingertips go
-    to that surface (half a millimetre into it), where it rises well above it they stay just under
-    the utensil.  Grip points whose pads would land on something higher than the table (a rim the
-    utensil leans on, the wall of the mug it stands in) cost more: closing there pinches that
-    object too and carries it off.  The cheapest point near the utensil's centre of mass wins.
+    A utensil runs from corner to corner of its box; its points are those above the support
+    near the box diagonal with the most of them.  None for too few points, a utensil lying flat
+    (no point higher than :data:`CUTLERY_FLAT`) or one shorter than 3 cm along its axis.
     """
     u, v, pts = _pixels_and_points(bbox, depth_mm, intrinsics, camera_pose)
     raised = (pts[:, 2] > support_z + 0.0015) & (pts[:, 2] < support_z + MAX_OBJECT_HEIGHT)
@@ -284,19 +327,113 @@ def _utensil_grip(bbox, depth_mm, intrinsics, camera_pose, support_z: float):
             best = on_line
     band = pts[best]
     if len(band) < MIN_POINTS or float(np.percentile(band[:, 2], 98)) - support_z < CUTLERY_FLAT:
-        return None  # too few points, or a utensil lying flat: the volume-centroid grip takes it
+        return None
     centre = np.median(band[:, :2], axis=0)
     eigvals, eigvecs = np.linalg.eigh(np.cov((band[:, :2] - centre).T))
     axis = eigvecs[:, 1]
     normal = np.array([-axis[1], axis[0]])
+    centre = centre + normal * float(np.median((band[:, :2] - centre) @ normal))
+    lo, hi = np.percentile((band[:, :2] - centre) @ axis, [3, 97])
+    if hi - lo < 0.03:
+        return None
+    return band, centre, axis, normal
+
+
+def handle_end_candidates(bbox, depth_mm, intrinsics, camera_pose, support_z: float) -> list[GraspCandidate]:
+    """Pinch a utensil's raised end across its flat faces, coming in along it from that end.
+
+    A utensil leaning in a bowl or a mug, or over a rim, pivots out of a top-down grip: the
+    pads close on the handle's narrow edges, and the line between them is the very axis about
+    which its weight turns it.  Closing across the handle's thickness instead (the jaws along
+    the normal of its flat faces) puts both faces flat on the pads, which resist that turn.
+    The gripper comes in along the handle from its higher end, which stands in the air beyond
+    the rim it leans on, so nothing lies under the lower finger.  Empty when the utensil's
+    higher end is not in the air (more than :data:`CUTLERY_AIR_GAP` above the support).
+    """
+    found = _utensil_band(bbox, depth_mm, intrinsics, camera_pose, support_z)
+    if found is None:
+        return []
+    band, centre, axis, normal = found
     along = (band[:, :2] - centre) @ axis
-    across = (band[:, :2] - centre) @ normal
-    centre = centre + normal * float(np.median(across))
+    lo, hi = np.percentile(along, [2, 98])
+    # the upper surface along the utensil, in 1 cm bins: which end is higher, and its slope
+    edges = np.arange(lo, hi + 0.01, 0.01)
+    bins = [(0.5 * (a + b), float(np.percentile(band[(along >= a) & (along < b), 2], 90)))
+            for a, b in zip(edges[:-1], edges[1:]) if ((along >= a) & (along < b)).sum() >= 3]
+    if len(bins) < 4:
+        return []
+    ts, tops = np.array([b[0] for b in bins]), np.array([b[1] for b in bins])
+    # the higher end is the highest bin (past it the box shows the table again); its own points
+    # give where the handle ends
+    k = int(np.argmax(tops))
+    end_top = float(tops[k])
+    if end_top - support_z < CUTLERY_AIR_GAP:
+        return []
+    sign = 1.0 if ts[k] >= float(np.median(ts)) else -1.0
+    high = band[:, 2] > end_top - 0.01
+    end_t = float(np.percentile(along[high], 98) if sign > 0 else np.percentile(along[high], 2))
+    # the slope of the upper surface over the handle next to the end
+    inner = (sign * (end_t - ts) >= 0) & (sign * (end_t - ts) <= HANDLE_FIT_LENGTH)
+    if inner.sum() < 3:
+        return []
+    slope = float(np.polyfit(ts[inner], tops[inner], 1)[0])
+    outward = np.array([sign * axis[0], sign * axis[1], slope * sign])
+    outward /= np.linalg.norm(outward)
+    across = np.array([normal[0], normal[1], 0.0])
+    face = np.cross(outward, across)
+    face = face if face[2] > 0 else -face  # the upper face's normal
+    surface_end = np.array([*(centre + axis * end_t), end_top])
+    # the pads' centre on the handle's mid-plane, far enough in that the pads cover its end
+    position = surface_end - outward * HANDLE_END_INSET - face * HANDLE_HALF_THICKNESS
+    # the lower finger goes under the handle: what shows beside the handle around the grip (a
+    # rim the end rests on) must lie lower than the finger reaches, or it blocks the closing
+    _, _, around = _pixels_and_points(bbox, depth_mm, intrinsics, camera_pose, grow=20.0)
+    grip_t = end_t - sign * HANDLE_END_INSET
+    rel = around[:, :2] - centre
+    t_around = rel @ axis
+    surface = end_top + slope * (t_around - end_t)  # the handle's upper surface along its axis
+    beside = ((np.abs(t_around - grip_t) < PAD_HALF_LENGTH) & (np.abs(rel @ normal) < PAD_HALF_WIDTH + 0.01)
+              & (around[:, 2] < surface - HANDLE_OWN_DEPTH))
+    floor = float(np.percentile(around[beside, 2], 95)) if beside.sum() >= 3 else support_z
+    if position[2] - max(floor, support_z) < HANDLE_FINGER_DROP:
+        return []
+    # in along the handle from its end first; where the arm cannot turn that way (an end that
+    # points away from the robot), from the side across it: any approach square to the faces
+    candidates = []
+    for angle in HANDLE_APPROACH_ANGLES:
+        for side in ((1.0,) if angle == 0 else (1.0, -1.0)):
+            a = np.radians(angle)
+            approach = -outward * np.cos(a) + side * across * np.sin(a)
+            approach /= np.linalg.norm(approach)
+            for jaw_sign in (1.0, -1.0):
+                candidates.append(GraspCandidate(position, _frame(approach, jaw_sign * face), approach, HANDLE_OPENING,
+                                                 "handle_end", support_z, end_top))
+    return candidates
+
+
+def _utensil_grip(bbox, depth_mm, intrinsics, camera_pose, support_z: float):
+    """Where and how low to grip a raised utensil: (grip xy, long axis (3,), fingertip height), or None.
+
+    None for a utensil that lies flat on its support (the volume-centroid grip of
+    :func:`grasp_candidates` takes those).
+
+    A utensil runs from corner to corner of its box; the box also holds whatever it lies on or
+    leans into (a bowl's rim, a mug).  The utensil's own pixels are those above the support near
+    the box diagonal with the most of them.  Along the utensil, each grip point is judged by what
+    the pads would come down on beside it: where the utensil lies on a surface the fingertips go
+    to that surface (half a millimetre into it), where it rises well above it they stay just under
+    the utensil.  Grip points whose pads would land on something higher than the table (a rim the
+    utensil leans on, the wall of the mug it stands in) cost more: closing there pinches that
+    object too and carries it off.  The cheapest point near the utensil's centre of mass wins.
+    """
+    found = _utensil_band(bbox, depth_mm, intrinsics, camera_pose, support_z)
+    if found is None:
+        return None  # too few points, or a utensil lying flat: the volume-centroid grip takes it
+    band, centre, axis, normal = found
+    along = (band[:, :2] - centre) @ axis
     across = (band[:, :2] - centre) @ normal
     half_width = float(min(np.percentile(np.abs(across), 95), 0.015))
     lo, hi = np.percentile(along, [3, 97])
-    if hi - lo < 0.03:
-        return None
     # centre of mass: the utensil's volume above whatever is under it, along the axis
     _, _, around_pts = _pixels_and_points(bbox, depth_mm, intrinsics, camera_pose, grow=40.0)
     around_pts = around_pts[around_pts[:, 2] < support_z + MAX_OBJECT_HEIGHT]

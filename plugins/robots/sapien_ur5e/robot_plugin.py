@@ -44,6 +44,9 @@ CARRY_HEIGHT = 0.22
 CARRY_SPEED_SCALE = 0.5
 HOLD_MIN_OPENING = 0.002  # m: jaws closed further than this hold nothing
 JAW_CLOSE_TARGET = -0.01  # per side; past closed keeps squeezing with the force limit
+# a handle pinched across its 4.5 mm: squeezing past closed pushes the pads through so thin a
+# piece in the solver; a target of closed still presses with the jaws' stiffness (about 9 N)
+HANDLE_SQUEEZE_TARGET = 0.0
 # a top-down body grasp (fruit, bread) closed below this share of the object's measured width
 # and below the absolute limit holds a wall (a bowl's is 6 mm), not the body: the smallest fruit
 # body is about 30 mm, and the absolute limit keeps a width measured too large (the box takes in
@@ -58,6 +61,7 @@ RETRY_VARIATIONS = {
     "top_down": [(0.0, 0.0, 0.0), (90.0, 0.0, 0.0), (0.0, -0.008, 0.0), (90.0, -0.008, 0.0), (45.0, 0.005, 0.0)],
     "rim": [(0.0, 0.0, 0.0), (0.0, -0.004, 0.0), (0.0, 0.004, 0.0), (0.0, -0.008, 0.0), (0.0, 0.008, 0.0)],
     "side": [(0.0, 0.0, 0.0), (0.0, -0.01, 0.0), (0.0, 0.01, 0.0), (0.0, -0.02, 0.0), (0.0, 0.02, 0.0)],
+    "handle_end": [(0.0, 0.0, 0.0), (0.0, -0.004, 0.0), (0.0, 0.004, 0.0)],
 }  # (yaw about the vertical in degrees, height change m, shift along the jaws' x axis m)
 # objects far from the base are out of reach straight down: the approach leans away from the
 # robot by these angles (degrees) until the arm reaches
@@ -484,6 +488,8 @@ class SapienUR5eRobot(RobotPlugin):
         for tilt in APPROACH_TILTS:
             for group in candidates:
                 for candidate in group:
+                    if tilt and candidate.kind == "handle_end":
+                        continue  # its approach runs along the handle: leaning it would miss the handle
                     candidate = _tilted(candidate, tilt, self._base_xy()) if tilt else candidate
                     planner.set_gripper_opening(candidate.opening)
                     q_pre = planner.ik(candidate.offset(PREGRASP_DISTANCE), seed=q_start)
@@ -626,6 +632,15 @@ class SapienUR5eRobot(RobotPlugin):
                 groups.insert(0, group)
             else:
                 groups.append(group)
+        if action.category in CUTLERY:
+            # a raised end is pinched across the handle's faces before any top-down grip
+            try:
+                end = own("handle_end")
+            except GraspError as exc:
+                errors.append(str(exc))
+                end = []
+            if end:
+                groups.insert(0, end)
         if not groups:
             raise GraspError(f"no object in the box's depth points ({'; '.join(errors)})")
         return groups
@@ -661,7 +676,7 @@ class SapienUR5eRobot(RobotPlugin):
         self._jaws(candidate.opening / 2)
         self._run(planner.plan_to_qpos(agent.arm_qpos(), q_pre))
         self._run(self._line(agent.arm_qpos(), candidate.pose()))
-        self._jaws(JAW_CLOSE_TARGET)
+        self._jaws(HANDLE_SQUEEZE_TARGET if candidate.kind == "handle_end" else JAW_CLOSE_TARGET)
         closed = agent.gripper_opening()
         detail["closed_opening"] = round(closed, 4)
         thin = holds_a_wall(candidate, closed)
