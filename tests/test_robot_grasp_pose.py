@@ -368,3 +368,18 @@ def test_a_rim_circle_comes_from_the_visible_arc_of_a_cut_off_bowl():
     centre, radius = _rim_circle(np.concatenate([ring, inside]), top_z=0.065)
     assert np.allclose(centre, [0.02, -0.01], atol=0.002) and radius == pytest.approx(0.075, abs=0.002)
     assert _rim_circle(inside, top_z=0.065) is None
+
+
+def test_a_side_grasp_holds_the_body_under_a_handle_standing_up_out_of_it():
+    # a mug-like vessel 8 cm high with a spoon's handle rising 4 cm above its rim: the jaws
+    # go to the body, not to the height band the handle and the rim share
+    pose = camera_pose()
+    vessel = lathe(lambda z: 0.038, 0.0, 0.08, (0.05, 0.05))
+    s = np.arange(0.0, 0.05, 0.0008)
+    handle = np.concatenate([np.stack([np.full_like(s, 0.05 + dx), np.full_like(s, 0.03 + dy), 0.07 + s], axis=1)
+                             for dx in np.arange(-0.006, 0.006, 0.0008) for dy in (-0.002, 0.0, 0.002)])
+    depth, bbox = render(np.concatenate([vessel, handle]), pose)
+    grasp = grasp_from_depth(depth, K, pose, bbox, "mug")
+    assert grasp.approach == "side"
+    assert grasp.measure.top > 0.1  # the box's top is the handle's
+    assert grasp.position[2] <= 0.08 - 0.012 + 1e-6

@@ -64,7 +64,8 @@ TABLE_CLEARANCE = 0.006  # fingertips stay this far above the table
 SIDE_BODY_CLEARANCE = 0.045  # side grasps: the gripper housing reaches 35 mm below the TCP, plus room
 PREGRASP_DISTANCE = 0.12
 SIDE_FINGER_HALF_HEIGHT = 0.015  # side grasps: the fingers reach this far below the TCP (pad width and room)
-SIDE_PATH_MIN_POINTS = 15  # this many depth points in the fingers' corridor block a side approach
+SIDE_PATH_MIN_POINTS = 15
+SIDE_BODY_BAND_SHARE = 0.5  # side grasps: a height band this much narrower than the widest is no body  # this many depth points in the fingers' corridor block a side approach
 LIFT_HEIGHT = 0.15
 RIM_INSET = 0.012
 RIM_OPENING = 0.06
@@ -367,11 +368,30 @@ def _side_path_clear(depth_mm, intrinsics, camera_pose, grasp: GraspPose, radial
     return int(np.sum((z > lower_edge) & (z < upper_edge))) < SIDE_PATH_MIN_POINTS
 
 
+def body_top(pts: np.ndarray, tangent: np.ndarray, top: float) -> float:
+    """The height of a body's top under whatever stands up out of it (the handle of a spoon in a mug).
+
+    Thin slices from the top down: the first as wide as ``SIDE_BODY_BAND_SHARE`` of the widest
+    slice is the body's rim; a narrower slice above it is the thing standing in it.
+    """
+    slices = []
+    for z0 in np.arange(top, top - 0.2, -0.003):
+        band = pts[np.abs(pts[:, 2] - z0) < 0.0015]
+        if len(band) >= 5:
+            across = band[:, :2] @ tangent
+            lo, hi = np.percentile(across, [2, 98])
+            slices.append((float(z0), float(hi - lo)))
+    if not slices:
+        return top
+    widest = max(w for _, w in slices)
+    return next(z for z, w in slices if w >= SIDE_BODY_BAND_SHARE * widest)
+
+
 def _side_grasp(measure: ObjectMeasure, radial: np.ndarray, table_height: float, max_opening: float) -> GraspPose:
     pts = measure.points
     tangent = np.array([-radial[1], radial[0]])
     lowest = table_height + SIDE_BODY_CLEARANCE
-    highest = measure.top - 0.012
+    highest = body_top(pts, tangent, measure.top) - 0.012
     bands = []
     if highest > lowest:
         for z0 in np.arange(lowest, highest + 1e-9, 0.01):

@@ -164,6 +164,11 @@ def grasp_candidates(category: str, bbox, depth_mm: np.ndarray, intrinsics: np.n
     down = np.array([0.0, 0.0, -1.0])
     if strategy == "rim":
         # pinch the wall nearest the robot: one pad inside, one outside, jaws along the radius
+        if category not in ("plate", "saucer"):
+            from .grasp_pose import body_top
+
+            # the rim's own height, under a spoon's handle standing up out of the mug
+            top_z = body_top(above, np.array([-to_object[1], to_object[0]]), top_z)
         along = (xy - centre_xy) @ to_object[:2]
         across = (xy - centre_xy) @ np.array([-to_object[1], to_object[0]])
         near_edge = float(np.percentile(along, 1))
