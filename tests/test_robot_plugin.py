@@ -230,6 +230,23 @@ def test_grasp_of_empty_table_fails_and_moves_nothing(robot):
     assert robot.env.present == before
 
 
+def test_a_second_look_without_a_grasp_looks_wider_and_a_grasp_brings_the_usual_look_back(robot):
+    from plugins.robots.sapien_ur5e.robot_plugin import WIDE_LOOK_BACK
+
+    robot.reset(SceneSpec(seed=3))
+    usual = robot.observe().camera_pose
+    wide = robot.observe().camera_pose
+    # the same view from further back along it: the frame covers more of the table
+    assert np.allclose(wide[:3, :3], usual[:3, :3], atol=0.02)
+    assert np.allclose(wide[:3, 3], usual[:3, 3] - WIDE_LOOK_BACK * usual[:3, 2], atol=0.01)
+    assert np.allclose(robot.observe().camera_pose, usual, atol=1e-3)  # and back again
+    robot.observe()  # a wide look ...
+    truth = robot.ground_truth()
+    obj = truth.objects[0]
+    robot.execute(GraspAction(object=obj.id, category=obj.category, bbox=obj.bbox, destination="target"))
+    assert np.allclose(robot.observe().camera_pose, usual, atol=1e-3)  # ... and after a grasp the usual one
+
+
 class _FirstGraspAtNothing(RobotPlugin):
     """The real robot, except that the first grasp is aimed at a bare patch of table."""
 

@@ -38,6 +38,7 @@ from executive.plugins import PluginError, RobotPlugin
 __all__ = ["SapienUR5eRobot", "parse_object_range"]
 
 OBSERVE_TOLERANCE = 0.02  # rad: the arm counts as at the observation pose within this
+WIDE_LOOK_BACK = 0.25  # m: the wide look's camera, this much further back along the usual view
 PREGRASP_DISTANCE = 0.10
 LIFT_HEIGHT = 0.15
 CARRY_HEIGHT = 0.22
@@ -217,6 +218,10 @@ class SapienUR5eRobot(RobotPlugin):
         self._seed = None
         self.placements: dict[int, str] = {}  # env index -> area ("target", "non_target", "dropped") of objects that left
         self._failed: list[dict] = []  # category and box of each failed grasp since the last reset
+        self._looks_since_grasp = 0  # observations since the last grasp: every second one looks wider
+        self._usual_camera_pose: np.ndarray | None = None  # the camera at the usual observation pose
+        self._observation_qpos = None  # the arm pose of the last observation (None: the usual one)
+        self._wide_qpos = None  # the wide look's arm pose, once computed (False: out of reach)
 
     # ------------------------------------------------------------------ world
     def _make_env(self):
@@ -277,6 +282,8 @@ class SapienUR5eRobot(RobotPlugin):
         self._step = 0
         self.placements = {}
         self._failed = []
+        self._looks_since_grasp = 0
+        self._observation_qpos = None
 
     def _plan_including(self, seed: int, include: list[str]):
         """The first scene plan, from ``seed`` on through derived seeds, that has every ``include`` category."""
@@ -306,26 +313,47 @@ class SapienUR5eRobot(RobotPlugin):
         return self._planner
 
     # ------------------------------------------------------------------ observe
-    def _at_observation_pose(self) -> bool:
-        from .ur5e_agent import REST_QPOS
+    def _at(self, qpos) -> bool:
+        return bool(np.abs(self.env.agent.arm_qpos() - qpos).max() < OBSERVE_TOLERANCE)
 
-        return bool(np.abs(self.env.agent.arm_qpos() - REST_QPOS[:6]).max() < OBSERVE_TOLERANCE)
-
-    def _go_to_observation_pose(self) -> float:
+    def _go_to_observation_pose(self, qpos=None) -> float:
+        """Move to the observation pose (``qpos``: the wide look's, default the usual one); sim seconds."""
         from .motion import PlanningError, execute_trajectory
         from .ur5e_agent import REST_QPOS
 
-        if self._at_observation_pose():
+        qpos = REST_QPOS[:6] if qpos is None else qpos
+        if self._at(qpos):
             return 0.0
         try:
-            traj = self._motion_planner().plan_to_qpos(self.env.agent.arm_qpos(), REST_QPOS[:6])
+            traj = self._motion_planner().plan_to_qpos(self.env.agent.arm_qpos(), qpos)
         except PlanningError:
             # a collision-free path home is not always found from an odd pose; the direct joint
             # move is what a teach pendant's "home" would do
             from .motion import time_parameterize
 
-            traj = time_parameterize(np.stack([self.env.agent.arm_qpos(), REST_QPOS[:6]]))
+            traj = time_parameterize(np.stack([self.env.agent.arm_qpos(), qpos]))
         return execute_trajectory(self.env, traj).sim_seconds
+
+    def _wide_look_qpos(self, camera_pose: np.ndarray):
+        """The arm pose that puts the wrist camera ``WIDE_LOOK_BACK`` further back along its view (None: no IK).
+
+        Computed once, from a frame taken at the usual observation pose: the camera's mount on the
+        gripper is what that frame and the arm's forward kinematics say it is.
+        """
+        if self._wide_qpos is None:
+            from .rotations import matrix_to_quat, quat_to_matrix
+
+            planner = self._motion_planner()
+            p, q = planner.fk(self.env.agent.arm_qpos())
+            tcp = np.eye(4)
+            tcp[:3, :3], tcp[:3, 3] = quat_to_matrix(q), p
+            mount = np.linalg.inv(tcp) @ camera_pose
+            wide = camera_pose.copy()
+            wide[:3, 3] = camera_pose[:3, 3] - camera_pose[:3, 2] * WIDE_LOOK_BACK
+            target = wide @ np.linalg.inv(mount)
+            qpos = planner.ik((target[:3, 3], matrix_to_quat(target[:3, :3])), seed=self.env.agent.arm_qpos())
+            self._wide_qpos = False if qpos is None else np.asarray(qpos, dtype=float)
+        return None if self._wide_qpos is False else self._wide_qpos
 
     def _capture(self):
         from .rendering import capture_view
@@ -343,8 +371,24 @@ class SapienUR5eRobot(RobotPlugin):
         return np.clip(np.round(noisy), 0, 65535).astype(np.uint16)
 
     def observe(self) -> Observation:
+        """A frame from the observation pose; every second look without a grasp between looks wider.
+
+        The task trees look again when a target is out of sight, and a second look from the same
+        place sees the same: an object pushed to the table's edge, or close to the robot under
+        the camera, stays out of the frame.  The wide look's camera is further back along the
+        same view, so the frame covers about 1.4 times the table in each direction.
+        """
         self._sim_time += self._go_to_observation_pose()
+        qpos = None
+        if self._looks_since_grasp % 2 == 1 and self._usual_camera_pose is not None:
+            qpos = self._wide_look_qpos(self._usual_camera_pose)
+            if qpos is not None:
+                self._sim_time += self._go_to_observation_pose(qpos)
+        self._looks_since_grasp += 1
+        self._observation_qpos = qpos
         rgb, depth, segmentation, intrinsics, camera_pose = self._frame()
+        if qpos is None:
+            self._usual_camera_pose = camera_pose
         self._segmentation = segmentation
         self._truth = None
         self._observation = Observation(rgb=rgb, depth=depth, intrinsics=intrinsics, camera_pose=camera_pose,
@@ -438,6 +482,7 @@ class SapienUR5eRobot(RobotPlugin):
         started_sim = self._sim_time
         started_wall = time.perf_counter()
         frame, truth = self._observation, self._truth
+        self._looks_since_grasp = 0  # after a grasp the next look is the usual one
         try:
             result, detail = self._execute(action)
         except Exception as exc:  # a robot must answer, whatever broke inside the simulation
@@ -539,6 +584,9 @@ class SapienUR5eRobot(RobotPlugin):
         if not moved:
             reason = detail.get("slip", "the gripper held something but nothing left the table")
             return self._fail(started, reason, detail, names)
+        if action.carries:
+            # the same box in a frame from the pose the object was seen from (the wide look's too)
+            self._sim_time += self._go_to_observation_pose(self._observation_qpos)
         if action.carries and self._object_stayed(observation, action.bbox):
             return self._fail(started, ONLY_LOAD_LIFTED, detail, names)
         return GraspResult(success=True, duration_s=round(self._sim_time - started, 3), moved=names), detail
