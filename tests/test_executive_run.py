@@ -263,12 +263,17 @@ def test_clear_table_with_the_shipped_planners(run_cli, planner, grasps, tmp_pat
     assert summary_of(result)["grasps"] == grasps
 
 
-def test_loop_ends_when_the_last_target_left_the_table(run_cli):
-    result = run_cli("run", "trees/single_target.xml", "--targets", "bowl", *DOUBLE_PLUGINS, "--planner", "hsrn_pomdp")
+def test_loop_ends_when_the_last_target_left_the_table(run_cli, tmp_path):
+    # a robot that cannot take the spoon out of the bowl but carries the two well
+    rates = tmp_path / "rates.json"
+    rates.write_text(json.dumps({"default": {"grasp": 0.9, "carry": 0.9}, "categories": {
+        "bowl": {"grasp": 1.0, "carry": 0.95, "child_alone": {"spoon": {"grasp": 0.05, "drag": 0.0}}}}}))
+    result = run_cli("run", "trees/single_target.xml", "--targets", "bowl", *DOUBLE_PLUGINS, "--planner", "hsrn_pomdp",
+                     "-o", f"planner.success_rates_file={rates}")
     assert result.returncode == 0, result.stderr
     summary = summary_of(result)
-    # one grasp: the bowl with the spoon in it (the measured robot takes a spoon out of a bowl
-    # in 0 of 9 tries, so hsrn_pomdp brings the two together), and the loop ends with the bowl gone
+    # one grasp: the bowl with the spoon in it (hsrn_pomdp brings the two together), and the
+    # loop ends with the bowl gone
     assert summary["done"] is True and summary["grasps"] == 1
 
 
