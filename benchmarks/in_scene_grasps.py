@@ -1,6 +1,6 @@
 """Grasp success in the episode scenes, per object (a measurement, not a test).
 
-    .venv/bin/python benchmarks/in_scene_grasps.py --categories bowl --seeds 0-11 [--out FILE.json]
+    .venv/bin/python benchmarks/in_scene_grasps.py --categories bowl --seeds 0-11 [--scene-set paper] [--out FILE.json]
 
 The calibration (`executive calibrate grasps`) grasps isolated objects; the episodes grasp them
 among others: a bowl in a nest, a knife leaning on a rim, an apple in a bowl.  For each scene of
@@ -33,11 +33,13 @@ def main() -> int:
     parser.add_argument("--categories", required=True, help="comma-separated categories, e.g. bowl,knife")
     parser.add_argument("--seeds", type=functools.partial(parse_range, minimum=0), default=(0, 11),
                         help="scene seeds FIRST-LAST (default: 0-11, Table III's)")
+    parser.add_argument("--scene-set", default="random", choices=("random", "paper"),
+                        help="the scenes of `executive eval episodes --scene-set` (default: random)")
     parser.add_argument("--out", type=Path, default=None, help="JSON file for the per-grasp records")
     args = parser.parse_args()
     categories = {c.strip() for c in args.categories.split(",") if c.strip()}
     first, last = args.seeds
-    robot = SapienUR5eRobot(objects="3-6", seed=0)
+    robot = SapienUR5eRobot(objects="3-6", seed=0, scene_set=args.scene_set)
     records, totals, started = [], {}, time.monotonic()
     try:
         for seed in range(first, last + 1):
