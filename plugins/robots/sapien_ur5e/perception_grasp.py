@@ -32,12 +32,12 @@ RIM_GRASP = ("bowl", "plate", "saucer")
 PAD_HALF_LENGTH = 0.025  # the pads reach this far past the TCP along the approach axis
 MAX_STROKE = 0.140
 MIN_POINTS = 20
-# fingertips half a millimetre into the support under a utensil: pads that stop above the table
 # a box this close to the image border is cut off by it; a round rim's ring is the points this
 # far under its top, and its radius lies in this range (a cup's to a large bowl's)
 EDGE_PX = 2
 RIM_RING_DEPTH = 0.006
 RIM_RADIUS_RANGE = (0.025, 0.11)
+# fingertips half a millimetre into the support under a utensil: pads that stop above the table
 # ride up over a 4 mm handle's edge and close on nothing (calibration: 0/20 at +6 mm, ~9/10 here)
 CUTLERY_FINGERTIP_CLEARANCE = -0.0005
 
@@ -161,6 +161,10 @@ def grasp_candidates(category: str, bbox, depth_mm: np.ndarray, intrinsics: np.n
             candidates.append(GraspCandidate(position, _frame(to_object, sign * across), to_object, opening, "side", support_z, top_z,
                                              object_width=2 * radius))
         return candidates
+    if strategy == "handle_end":
+        if category not in CUTLERY:
+            raise GraspError(f"a handle-end grasp is for cutlery, not a {category}")
+        return handle_end_candidates(bbox, depth_mm, intrinsics, camera_pose, support_z)
     down = np.array([0.0, 0.0, -1.0])
     if strategy == "rim":
         # pinch the wall nearest the robot: one pad inside, one outside, jaws along the radius
@@ -209,10 +213,6 @@ def grasp_candidates(category: str, bbox, depth_mm: np.ndarray, intrinsics: np.n
     extent = np.array([np.percentile(centred @ long_axis[:2], q) for q in (2, 98)])
     side = np.array([np.percentile(centred @ short[:2], q) for q in (2, 98)])
     centre_xy = centre_xy + long_axis[:2] * extent.mean() + short[:2] * side.mean()
-    if strategy == "handle_end":
-        if category not in CUTLERY:
-            raise GraspError(f"a handle-end grasp is for cutlery, not a {category}")
-        return handle_end_candidates(bbox, depth_mm, intrinsics, camera_pose, support_z)
     if category in CUTLERY:
         utensil = _utensil_grip(bbox, depth_mm, intrinsics, camera_pose, support_z)
         if utensil is not None:
@@ -353,7 +353,8 @@ def handle_end_candidates(bbox, depth_mm, intrinsics, camera_pose, support_z: fl
     the normal of its flat faces) puts both faces flat on the pads, which resist that turn.
     The gripper comes in along the handle from its higher end, which stands in the air beyond
     the rim it leans on, so nothing lies under the lower finger.  Empty when the utensil's
-    higher end is not in the air (more than :data:`CUTLERY_AIR_GAP` above the support).
+    higher end is not in the air (more than :data:`CUTLERY_AIR_GAP` above the support) or rests
+    on something (a knife across a rim: the lower finger would stop on it).
     """
     found = _utensil_band(bbox, depth_mm, intrinsics, camera_pose, support_z)
     if found is None:
