@@ -88,3 +88,19 @@ def test_a_spoon_that_cannot_be_pinched_in_its_bowl_is_brought_with_the_bowl(tmp
     assert _steps(pinchable.plan(_spoon_in_bowl(), [0])) == [(1, "non_target", ()), (0, "target", ())]
     stuck = HsrnPomdpPlanner(success_rates_file=_rates(tmp_path, 0.0, spoon_alone=0.05))
     assert _steps(stuck.plan(_spoon_in_bowl(), [0])) == [(0, "target", (1,))]
+
+
+def _three_nest() -> SceneGraph:
+    """Bowl 0 with bowl 1 in it and bowl 2 in that."""
+    objects = tuple(SceneObject(i, "bowl", 1.0, None) for i in range(3))
+    return SceneGraph(objects=objects, relations=(Relation(0, 1, "stable"), Relation(1, 2, "stable")), pair_probs=None)
+
+
+def test_the_top_bowl_of_a_three_bowl_nest_drags_the_target_at_the_bottom_through_the_middle_one(tmp_path):
+    # taking the top bowl off lifts the middle one, which lifts the target under it: all three
+    # would go to the non-target area, so the nest goes whole into the target area
+    planner = HsrnPomdpPlanner(success_rates_file=_rates(tmp_path, 0.9))
+    assert _steps(planner.plan(_three_nest(), [0])) == [(0, "target", (1, 2))]
+    # a robot that never drags takes the two off first (the middle one carrying the top one)
+    still = HsrnPomdpPlanner(success_rates_file=_rates(tmp_path, 0.0))
+    assert _steps(still.plan(_three_nest(), [0])) == [(1, "non_target", (2,)), (0, "target", ())]

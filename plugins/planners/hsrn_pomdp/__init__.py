@@ -52,7 +52,8 @@ Ours (the paper leaves these open):
   candidate carry edge t -> u, and the look-ahead values both ways: carried, u ends in the
   target area (eq. 4's ordinary-child penalty plus ``misplaced_penalty`` -20); grasped apart,
   it costs its retries at its grasp-alone rate and, with the drag probability, the target
-  (``lost_target_penalty`` -50).  With the measured robot the nest and the cutlery in a bowl
+  (``lost_target_penalty`` -50).  A drag goes on down a chain: the top bowl of a three-bowl nest
+  lifts the middle one, which lifts the bottom one (the product of the drags on the way).  With the measured robot the nest and the cutlery in a bowl
   are carried whole, fruit in a bowl is not.  An ideal robot never drags and never misses, so
   the principle's chains are unchanged; Table II counts such tasks among the deviation tasks.
 - Which objects must go (U): an object whose probability of lying above a target makes
@@ -400,11 +401,18 @@ class _Search:
                 risk += (on_p - stays) * m.accident_penalty + (1.0 - stays) * m.discount * regrasp
                 if self.is_target[r] and not self.is_target[x]:
                     risk += stays * m.misplaced_penalty  # a cross edge carried: x goes with the target
-            if r in parent_of and r in cut:
-                p = parent_of[r]
-                if self.is_target[p] and not self.is_target[r]:
-                    # grasped apart from the target it rests on: the target may come along
-                    risk += self.p_rest[p, r] * self.drag[p, r] * m.lost_target_penalty
+            if r in parent_of and r in cut and not self.is_target[r]:
+                # grasped apart from what it rests on, a non-target may lift that too, and what
+                # is lifted so may lift what it rests on in turn (the top bowl of a three-bowl
+                # nest takes all three): a target so taken along is lost
+                q, dragged = r, 1.0
+                while q in parent_of and dragged > _NEGLIGIBLE:
+                    p = parent_of[q]
+                    dragged *= self.p_rest[p, q] * self.drag[p, q]
+                    if self.is_target[p]:
+                        risk += dragged * m.lost_target_penalty
+                        break
+                    q = p
             total += weight * (value + after * risk)
             weight *= after
             gone.update(removed)
