@@ -26,6 +26,7 @@ from pathlib import Path
 from executive.messages import GraspAction, SceneSpec
 from plugins.robots.sapien_ur5e.dataset_commands import parse_range
 from plugins.robots.sapien_ur5e.robot_plugin import SapienUR5eRobot
+from plugins.robots.sapien_ur5e.scene_sampler import SCENE_SETS
 
 
 def main() -> int:
@@ -33,7 +34,7 @@ def main() -> int:
     parser.add_argument("--categories", required=True, help="comma-separated categories, e.g. bowl,knife")
     parser.add_argument("--seeds", type=functools.partial(parse_range, minimum=0), default=(0, 11),
                         help="scene seeds FIRST-LAST (default: 0-11, Table III's)")
-    parser.add_argument("--scene-set", default="random", choices=("random", "paper"),
+    parser.add_argument("--scene-set", default="random", choices=tuple(SCENE_SETS),
                         help="the scenes of `executive eval episodes --scene-set` (default: random)")
     parser.add_argument("--out", type=Path, default=None, help="JSON file for the per-grasp records")
     args = parser.parse_args()

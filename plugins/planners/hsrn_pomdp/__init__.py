@@ -53,8 +53,8 @@ Ours (the paper leaves these open):
   target area (eq. 4's ordinary-child penalty plus ``misplaced_penalty`` -20); grasped apart,
   it costs its retries at its grasp-alone rate and, with the drag probability, the target
   (``lost_target_penalty`` -50).  A drag goes on down a chain: the top bowl of a three-bowl nest
-  lifts the middle one, which lifts the bottom one (the product of the drags on the way).  With the measured robot the nest and the cutlery in a bowl
-  are carried whole, fruit in a bowl is not.  An ideal robot never drags and never misses, so
+  lifts the middle one, which lifts the bottom one (the product of the drags on the way).  With
+  the measured robot the nest and the cutlery in a bowl are carried whole, fruit in a bowl is not.  An ideal robot never drags and never misses, so
   the principle's chains are unchanged; Table II counts such tasks among the deviation tasks.
 - Which objects must go (U): an object whose probability of lying above a target makes
   removing it worth a grasp, i.e. ``P(above) * (accident + 10 tanh 1) >= value of grasping it``;

@@ -289,7 +289,7 @@ class EvalEpisodes(Command):
         parser.add_argument("--planners", default="traversal,hsrn_pomdp", help="planners, comma-separated")
         parser.add_argument("--noise", default="moderate", help="oracle noise level (default: moderate)")
         parser.add_argument("--objects", default="3-6", help="objects per scene (default: 3-6)")
-        parser.add_argument("--scene-set", default="random", choices=("random", "paper"),
+        parser.add_argument("--scene-set", default="random",
                             help="random: every category in the sampler's pattern mix (default); paper: bowls, mugs, "
                                  "cutlery and fruit stacked in order, as the paper's robot experiment (its Fig. 8)")
         parser.add_argument("--max-grasps", type=int, default=15, help="grasp guard per episode (default: 15)")
@@ -313,6 +313,12 @@ class EvalEpisodes(Command):
         if bad or args.scenes < 1:
             print(f"error: {'unknown task ' + bad[0] + ' (tasks: ST, MT, TC)' if bad else '--scenes must be at least 1'}",
                   file=sys.stderr)
+            return 2
+        # checked here, not by the parser: the scene sampler (scipy) stays out of every CLI start
+        from .scene_sampler import SCENE_SETS
+
+        if args.scene_set not in SCENE_SETS:
+            print(f"error: unknown scene set {args.scene_set!r} (one of {', '.join(SCENE_SETS)})", file=sys.stderr)
             return 2
         width, _, height = args.image_size.partition("x")
         robot = _EpisodeRobot(SapienUR5eRobot(objects=args.objects, image_width=int(width), image_height=int(height),

@@ -168,7 +168,8 @@ def grasp_candidates(category: str, bbox, depth_mm: np.ndarray, intrinsics: np.n
     down = np.array([0.0, 0.0, -1.0])
     if strategy == "rim":
         # pinch the wall nearest the robot: one pad inside, one outside, jaws along the radius
-        if category not in ("plate", "saucer"):
+        vessel = category not in ("plate", "saucer")  # a bowl, mug or cup: a high, round rim
+        if vessel:
             from .grasp_pose import body_top
 
             # the rim's own height, under a spoon's handle standing up out of the mug
@@ -183,7 +184,7 @@ def grasp_candidates(category: str, bbox, depth_mm: np.ndarray, intrinsics: np.n
         h, w = depth_mm.shape
         x1, y1, x2, y2 = (float(c) for c in bbox)
         cut = x1 <= EDGE_PX or y1 <= EDGE_PX or x2 >= w - EDGE_PX or y2 >= h - EDGE_PX
-        if cut and category not in ("plate", "saucer"):
+        if cut and vessel:
             # the image cuts the object off (a bowl close to the robot shows no near rim): the
             # nearest visible point is inside it; the circle through the rim's visible arc says
             # where the near rim is
@@ -191,7 +192,7 @@ def grasp_candidates(category: str, bbox, depth_mm: np.ndarray, intrinsics: np.n
             if circle is not None:
                 rim_centre, rim_radius = circle
                 rim_xy = rim_centre - to_object[:2] * rim_radius
-        if category not in ("plate", "saucer"):
+        if vessel:
             z = top_z - 0.02
         else:
             # low rim: keep the outer pad off the table and the inner one off the plate's floor

@@ -109,6 +109,15 @@ def _category_list(value: Any) -> list[str]:
     return [str(i).strip() for i in items if str(i).strip() and not str(i).strip().lstrip("-").isdigit()]
 
 
+def _scene_set(name: str) -> dict:
+    """The scene sampler's set ``name`` (categories, pattern weights), or a clear error."""
+    from .scene_sampler import SCENE_SETS
+
+    if name not in SCENE_SETS:
+        raise PluginError(f"unknown scene_set {name!r} (one of {', '.join(SCENE_SETS)})")
+    return SCENE_SETS[name]
+
+
 def _numpy(x) -> np.ndarray:
     return x.cpu().numpy() if hasattr(x, "cpu") else np.asarray(x)
 
@@ -188,11 +197,8 @@ class SapienUR5eRobot(RobotPlugin):
                  camera_noise: bool = True, seed: int = 0, clutter_probability: float = 0.0,
                  settle_time: float = 2.5, min_visible_pixels: int = 60, report_dir: str | None = None,
                  include: Any = None, grasp_planner: str = "grasp_pose", scene_set: str = "random"):
-        from .scene_sampler import SCENE_SETS
-
         self.object_range = parse_object_range(objects)
-        if scene_set not in SCENE_SETS:
-            raise PluginError(f"unknown scene_set {scene_set!r} (one of {', '.join(SCENE_SETS)})")
+        _scene_set(scene_set)
         self.scene_set = scene_set
         self.image_size = (int(image_width), int(image_height))
         if not (16 <= self.image_size[0] <= 1920 and 16 <= self.image_size[1] <= 1080):
@@ -241,7 +247,7 @@ class SapienUR5eRobot(RobotPlugin):
         return self._env
 
     def reset(self, spec: SceneSpec) -> None:
-        from .scene_sampler import SCENE_SETS, SceneSamplerConfig
+        from .scene_sampler import SceneSamplerConfig
         from .tableware import CATEGORIES
 
         if self._env is None:
@@ -253,10 +259,7 @@ class SapienUR5eRobot(RobotPlugin):
 
             plan = isolated_plan(str(options.pop("isolated")), spec.seed)
         low, high = parse_object_range(options.pop("objects", list(self.object_range)))
-        scene_set = str(options.pop("scene_set", self.scene_set))
-        if scene_set not in SCENE_SETS:
-            raise PluginError(f"unknown scene_set {scene_set!r} (one of {', '.join(SCENE_SETS)})")
-        drawn_from = SCENE_SETS[scene_set]
+        drawn_from = _scene_set(str(options.pop("scene_set", self.scene_set)))
         # every reset starts from the set's categories: an earlier reset's choice does not stick
         categories = tuple(options.pop("categories", drawn_from.get("categories", CATEGORIES)))
         unknown = [c for c in categories if c not in CATEGORIES]
