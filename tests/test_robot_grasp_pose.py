@@ -223,20 +223,42 @@ def test_cutlery_grasp_puts_the_fingertips_at_the_table_at_the_volume_centroid()
     assert abs(across) < 0.006
 
 
-def test_apple_in_a_bowl_is_grasped_alone_with_the_fingers_above_the_bowl():
-    """The box's corners show the bowl: the jaws open for the apple and the fingers stay out of the bowl."""
+def _fruit_in_a_bowl(category: str, offset=(0.0, 0.0), rim=0.07, height=0.05):
     pose = camera_pose()
-    centre, rim, height = (0.05, 0.05), 0.07, 0.05
-    apple = sphere_points(centre=centre, radius=0.035) + np.array([0.0, 0.0, 0.006])
-    scene = np.concatenate([bowl_points(centre=centre, rim=rim, height=height), apple])
+    centre = np.array([0.05, 0.05])
+    fruit = sphere_points(centre=centre + np.asarray(offset), radius=0.035) + np.array([0.0, 0.0, 0.006])
+    scene = np.concatenate([bowl_points(centre=tuple(centre), rim=rim, height=height), fruit])
     depth, _ = render(scene, pose)
-    _, apple_box = render(apple, pose)
-    grasp = grasp_from_depth(depth, K, pose, apple_box, "apple")
+    _, fruit_box = render(fruit, pose)
+    return grasp_from_depth(depth, K, pose, fruit_box, category), centre + np.asarray(offset)
+
+
+def test_apple_in_a_bowl_is_grasped_alone_with_the_pads_down_to_its_widest_part():
+    """The box's corners show the bowl: the jaws open for the apple, not the bowl, and the pads
+    go down past the rim to near the apple's equator (z = 0.041): pads stopping above it touch the
+    apple with their lower edges and squeeze it out of the grip as it lifts."""
+    grasp, centre = _fruit_in_a_bowl("apple")
     assert np.linalg.norm(grasp.position[:2] - centre) < 0.012
     assert grasp.opening < 0.11  # the apple's 70 mm and the jaw margin, not the bowl's width
     fingertips = grasp.position[2] - 0.025
-    assert fingertips >= height  # the pads close above the rim, around the apple's upper half
-    assert fingertips < 0.006 + 0.07 - 0.01  # and still below the apple's top
+    assert 0.041 - 0.006 <= fingertips <= 0.076 - 0.034  # about 35 mm under the top, not to the bowl's floor
+
+
+def test_a_lemon_lying_in_a_bowl_keeps_the_pads_above_the_rim():
+    """A lying lemon is widest higher up than an upright apple: its pads stop at the rim."""
+    grasp, _ = _fruit_in_a_bowl("lemon")
+    fingertips = grasp.position[2] - 0.025
+    assert fingertips >= 0.05  # above the rim
+    assert fingertips < 0.076 - 0.01  # and still below the top
+
+
+def test_an_apple_against_a_bowls_wall_is_gripped_along_the_wall():
+    """The apple leans on the wall towards +x; jaws closing along x would bring a finger down on
+    that wall, along y both fingers find room beside the apple and go lower."""
+    grasp, centre = _fruit_in_a_bowl("apple", offset=(0.03, 0.0), rim=0.09, height=0.06)
+    closing = grasp.rotation[:, 1]
+    assert abs(closing[1]) > np.cos(np.radians(35.0))
+    assert abs(closing[2]) < 1e-6
 
 
 def test_apple_on_the_table_keeps_the_grip_at_its_middle():

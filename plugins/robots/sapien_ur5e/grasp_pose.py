@@ -78,7 +78,15 @@ TOP_CAP = 0.008  # points this far under a fruit's top make its cap, straight ab
 FINGER_WIDTH = 0.024  # pad and finger, outward from the pad's gripping face
 FINGER_HALF_DEPTH = 0.015  # half the fingers' extent across the closing direction, plus room
 SURROUNDINGS_CLEARANCE = 0.004  # fingertips stay this far above what stands around the object
-SURROUNDINGS_MAX_FINGERTIPS = 0.02  # but no higher than this under the object's top
+# but no higher than this under the object's top: pads that stop above a round fruit's equator
+# touch it with their lower edges, which squeeze it down and out of the grip when it lifts; an
+# upright apple, orange or pear is widest about its radius (35-42 mm) under its top, a lemon or a
+# banana lying on its side higher up
+SURROUNDINGS_MAX_FINGERTIPS = {"apple": 0.035, "orange": 0.035, "pear": 0.035}
+SURROUNDINGS_MAX_FINGERTIPS_DEFAULT = 0.02
+ROUND_FROM_ABOVE = ("apple", "orange", "pear")  # any jaw direction holds these alike
+JAW_TURNS_DEG = (0.0, 30.0, 60.0, 90.0, 120.0, 150.0)  # the jaw directions tried for them
+JAW_TURN_TIE = 0.003  # m: a turn must find the fingers' path this much lower to be taken
 CUTLERY_LAYER = 0.02  # points this far below the top still belong to a lying utensil
 CUTLERY_FINGERTIP_DEPTH = 0.008  # fingertips this far below a utensil's top  # rim grasps: the pads straddle the rim this far in from the plate's edge
 
@@ -300,45 +308,68 @@ def grasp_from_depth(depth_mm: np.ndarray, intrinsics: np.ndarray, camera_pose: 
     width = measure.width
     position = np.array([measure.centre[0], measure.centre[1], z])
     closing = np.array([minor[0], minor[1], 0.0])
+    opening = min(max_opening, width + 2 * JAW_MARGIN)
+    if round_object:
+        around = _surroundings(depth_mm, intrinsics, camera_pose, bbox, measure)
+        # a fruit that is round from above holds the same whichever way the jaws close: they close
+        # where the fingers come down on the least (in a bowl, along the wall the fruit leans on
+        # rather than across it); within a few millimetres the principal axis's way stays
+        turns = JAW_TURNS_DEG if category in ROUND_FROM_ABOVE else (0.0,)
+        best = None
+        for turn in turns:
+            c, s_ = math.cos(math.radians(turn)), math.sin(math.radians(turn))
+            jaw = np.array([c * closing[0] - s_ * closing[1], s_ * closing[0] + c * closing[1], 0.0])
+            obstacle = _finger_obstacle(around, measure, position, jaw, opening)
+            if best is None or obstacle < best[0] - JAW_TURN_TIE:
+                best = (obstacle, jaw)
+        obstacle, closing = best
+        min_depth = SURROUNDINGS_MAX_FINGERTIPS.get(category, SURROUNDINGS_MAX_FINGERTIPS_DEFAULT)
+        position[2] = _above_surroundings(float(position[2]), obstacle, measure, min_depth)
     rotation = _frame(np.array([0.0, 0.0, -1.0]), closing)
     if float(np.dot(rotation[:2, 0], radial)) < 0:  # same grasp turned 180 deg: keeps the wrist near its rest turn
         rotation = _frame(np.array([0.0, 0.0, -1.0]), -closing)
-    opening = min(max_opening, width + 2 * JAW_MARGIN)
-    if round_object:
-        position[2] = _above_surroundings(depth_mm, intrinsics, camera_pose, bbox, measure, position, closing, opening)
     return _finish(position, rotation, opening, approach, width, width + 0.01 <= max_opening, measure)
 
 
-def _above_surroundings(depth_mm, intrinsics, camera_pose, bbox, measure: ObjectMeasure, position, closing,
-                        opening: float) -> float:
-    """The TCP height for a top-down grasp whose fingers clear what lies around the object.
-
-    The fingers come down outside the object, on both sides along the closing direction.  Where
-    the object lies in something (an apple in a bowl), the container's wall stands there: pads
-    that go down past it pinch the wall too and carry the container off.  Then the fingertips
-    stop just above the highest surface in the fingers' path and the pads hold the object above
-    its widest part (rubber holds a fruit up to well above its equator), never higher than
-    ``SURROUNDINGS_MAX_FINGERTIPS`` under its top.
-    """
+def _surroundings(depth_mm, intrinsics, camera_pose, bbox, measure: ObjectMeasure) -> np.ndarray:
+    """World points of the depth image around the box, up to the tallest tableware above the object."""
     x1, y1, x2, y2 = (float(v) for v in bbox)
     grow = 0.6 * max(x2 - x1, y2 - y1)
     around = backproject_box(np.asarray(depth_mm), np.asarray(intrinsics, dtype=np.float64), camera_pose,
                              (x1 - grow, y1 - grow, x2 + grow, y2 + grow))
-    around = around[around[:, 2] < measure.centre[2] + MAX_OBJECT_HEIGHT]
-    rel = around[:, :2] - position[:2]
+    return around[around[:, 2] < measure.centre[2] + MAX_OBJECT_HEIGHT]
+
+
+def _finger_obstacle(around: np.ndarray, measure: ObjectMeasure, position, closing, opening: float) -> float:
+    """The height of what the fingers of a top-down grasp come down on beside the object (-inf: nothing).
+
+    The fingers come down outside the object, on both sides along the closing direction, as far
+    out as the opening and their own width reach.
+    """
+    rel = around[:, :2] - np.asarray(position[:2])
     jaw = np.asarray(closing[:2], dtype=float)
     jaw = jaw / max(np.linalg.norm(jaw), 1e-9)
     across = np.abs(rel @ jaw)
     along = np.abs(rel @ np.array([-jaw[1], jaw[0]]))
     zone = (across > measure.width / 2 + 0.004) & (across < opening / 2 + FINGER_WIDTH) & (along < FINGER_HALF_DEPTH)
-    z = float(position[2])
     if zone.sum() < 5:
-        return z
-    obstacle = float(np.percentile(around[zone, 2], 95))
+        return -math.inf
+    return float(np.percentile(around[zone, 2], 95))
+
+
+def _above_surroundings(z: float, obstacle: float, measure: ObjectMeasure,
+                        min_depth: float = SURROUNDINGS_MAX_FINGERTIPS_DEFAULT) -> float:
+    """The TCP height ``z`` of a top-down grasp raised so its fingers clear ``obstacle``.
+
+    Where the object lies in something (an apple in a bowl), the container's wall stands beside
+    it: pads that go down past it pinch the wall too and carry the container off.  Then the
+    fingertips stop just above the wall and the pads hold the object above its widest part, but
+    never higher than ``min_depth`` under its top (:data:`SURROUNDINGS_MAX_FINGERTIPS`).
+    """
     fingertips = z - FINGERTIP_BELOW_TCP
     if obstacle + SURROUNDINGS_CLEARANCE <= fingertips:
         return z
-    fingertips = min(obstacle + SURROUNDINGS_CLEARANCE, measure.top - SURROUNDINGS_MAX_FINGERTIPS)
+    fingertips = min(obstacle + SURROUNDINGS_CLEARANCE, measure.top - min_depth)
     return max(z, fingertips + FINGERTIP_BELOW_TCP)
 
 
