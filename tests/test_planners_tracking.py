@@ -134,7 +134,8 @@ def test_tracking_planner_carries_what_earlier_looks_saw_stable(isolated_rates):
     confident, ambiguous = _look({(0, 1): _row(0.97)}, CUP_SPOON), _look({(0, 1): _row(0.58)}, CUP_SPOON)
     memoryless = HsrnPomdpPlanner(success_rates_file=isolated_rates)
     assert memoryless.plan(ambiguous, [0, 1, 2]).first.object == 1  # spoon grasped apart
-    tracking = HsrnPomdpPlanner(success_rates_file=isolated_rates)
+    # the looks come without grasps in between (not the task trees' loop): no failed steps
+    tracking = HsrnPomdpPlanner(success_rates_file=isolated_rates, learn_outcomes=False)
     tracking.begin_task()
     tracking.plan(confident, [0, 1, 2])
     tracking.plan(confident, [0, 1, 2])

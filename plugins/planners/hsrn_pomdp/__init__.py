@@ -56,6 +56,14 @@ Ours (the paper leaves these open):
   lifts the middle one, which lifts the bottom one (the product of the drags on the way).  With
   the measured robot the nest and the cutlery in a bowl are carried whole, fruit in a bowl is not.  An ideal robot never drags and never misses, so
   the principle's chains are unchanged; Table II counts such tasks among the deviation tasks.
+- Grasps already tried (ours, ``outcomes.py``): after ``begin_task`` a step whose object is
+  still there, unmoved, at the next look failed, and the success of that action (the object
+  and what it was to carry) is tempered by a Beta posterior (``outcome_prior`` 0.25: two
+  failed steps leave a ninth of the rate).  A carry that keeps failing (a bowl with an orange
+  in it whose pinch holds the orange) gives way to taking the load off first; a child that
+  cannot be taken off its target is brought along.  It assumes what the task trees do, one
+  grasp step between two plans; a caller that plans several looks of a scene without grasping
+  in between sets ``learn_outcomes=false``.
 - Which objects must go (U): an object whose probability of lying above a target makes
   removing it worth a grasp, i.e. ``P(above) * (accident + 10 tanh 1) >= value of grasping it``;
   on a certain scene that is exactly "above a target".
@@ -106,6 +114,7 @@ from executive.messages import GraspStep, Plan, SceneGraph
 from ..base import SrtPlanner
 from ..capabilities import Capabilities
 from .belief import SceneBelief
+from .outcomes import GraspOutcomes
 from .sampling import sample_structures
 from .tracking import RelationTracker
 
@@ -175,6 +184,8 @@ class HsrnPomdpPlanner(SrtPlanner):
         track_belief: bool = True,
         persistence: float = 0.95,
         evidence_weight: float = 1.0,
+        outcome_prior: float = 0.25,
+        learn_outcomes: bool = True,
     ):
         super().__init__()
         if not 0.0 < float(discount) < 1.0:
@@ -193,6 +204,9 @@ class HsrnPomdpPlanner(SrtPlanner):
             RelationTracker(persistence=float(persistence), evidence_weight=float(evidence_weight))
             if _flag(track_belief) else None
         )
+        # ours: the grasps already tried in the task temper their own success (outcomes.py)
+        self.outcomes = GraspOutcomes(prior_strength=float(outcome_prior))
+        self._learn_outcomes = _flag(learn_outcomes)
         self._tracking = False
 
     def begin_task(self) -> None:
@@ -204,18 +218,26 @@ class HsrnPomdpPlanner(SrtPlanner):
         self._tracking = self.tracker is not None
         if self.tracker is not None:
             self.tracker.reset()
+        self.outcomes.reset()
 
     def plan(self, scene: SceneGraph, targets: Sequence[int]) -> Plan:
-        if self._tracking:
-            scene = self.tracker.update(scene)
-        return super().plan(scene, targets)
+        if not self._tracking:
+            return super().plan(scene, targets)
+        scene = self.tracker.update(scene)
+        if self._learn_outcomes:
+            self.outcomes.observe(scene)
+        plan = super().plan(scene, targets)
+        if self._learn_outcomes:
+            self.outcomes.planned(scene, plan)
+        return plan
 
     def chain(self, scene: SceneGraph, targets: tuple[int, ...]) -> Sequence[GraspStep]:
         return self.decide(scene, targets).chain
 
     def decide(self, scene: SceneGraph, targets: Sequence[int]) -> PomdpDecision:
         belief = SceneBelief.from_scene(scene)
-        search = _Search(belief, tuple(targets), self.capabilities, self.model, self.max_exact_edges)
+        search = _Search(belief, tuple(targets), self.capabilities, self.model, self.max_exact_edges,
+                         self.outcomes if self._tracking else None)
         decision = search.run()
         if self.samples == 0 or belief.certain or scene.pair_probs is None or belief.n == 0:
             return decision
@@ -269,7 +291,8 @@ def _closes_loop(parent_of: dict[int, int], child: int, parent: int) -> bool:
 class _Search:
     """One planning call; holds the per-call caches (never shared between calls)."""
 
-    def __init__(self, belief: SceneBelief, targets: tuple[int, ...], caps: Capabilities, model: RewardModel, max_exact: int):
+    def __init__(self, belief: SceneBelief, targets: tuple[int, ...], caps: Capabilities, model: RewardModel, max_exact: int,
+                 outcomes: GraspOutcomes | None = None):
         self.b = belief
         self.model = model
         self.caps = caps
@@ -316,6 +339,12 @@ class _Search:
                 if w > _NEGLIGIBLE and not self.is_target[u] and self.is_target[rest[u]]:
                     alone = caps.grasp_alone(cats[rest[u]], cats[u])
                     self.grasp_rate[u] = w * alone + (1.0 - w) * self.grasp_rate[u]
+        # the task's failed grasp steps, as (root, removed set) in index space -> success factor
+        self.tried: dict[tuple[int, frozenset], float] = {}
+        for (obj, carries), _ in (outcomes.failures.items() if outcomes is not None else ()):
+            if obj in self.index and all(c in self.index for c in carries):
+                k = self.index[obj]
+                self.tried[(k, frozenset({k, *(self.index[c] for c in carries)}))] = outcomes.factor(obj, carries)
         self._reward_cache: dict[tuple[int, frozenset], float] = {}
 
     # ------------------------------------------------------------------ value pieces
@@ -387,6 +416,7 @@ class _Search:
             reward = self._expected_reward(r, frozenset(here))
             removed = members[r]
             success = self.grasp_rate[r] * float(np.prod(self.recall[removed]))
+            success *= self.tried.get((r, frozenset(removed)), 1.0)
             value, after = self._retry(reward, success)
             risk = 0.0
             for x in removed:

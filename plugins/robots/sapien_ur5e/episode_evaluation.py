@@ -156,7 +156,7 @@ def run_episode(bus: EpisodeBus, planner: str, task: str, targets, seed: int, ma
         "objects": {str(k): robot.object_name(k) for k in robot.episode_objects},
         "non_targets_in_target_area": sum(1 for k, v in placed.items() if v == "target" and k not in truth_ids),
         "targets_left_at": left,
-        "failures": failures[-3:],
+        "failures": failures,  # every failure of the tree, in order (the last says why it stopped)
     }
 
 
