@@ -1,5 +1,5 @@
-"""hsrn_pomdp learns from the grasps a task already tried: a step whose object is still there,
-unmoved, at the next look failed, and that action's success is tempered (outcomes.py)."""
+"""hsrn_pomdp learns from the grasps a task already tried: a step whose object is still on the
+table at the next look failed, and that action's success is tempered (outcomes.py)."""
 
 import json
 
@@ -46,16 +46,21 @@ def test_a_carry_that_keeps_failing_gives_way_to_taking_the_load_off_first(tmp_p
     assert planner.outcomes.failures == {(0, frozenset({1})): 2}
 
 
-def test_a_step_whose_object_left_or_moved_is_no_failure(tmp_path):
+def test_a_step_whose_object_left_or_went_unseen_is_no_failure(tmp_path):
     planner = HsrnPomdpPlanner(success_rates_file=_rates(tmp_path))
     planner.begin_task()
     planner.plan(_orange_in_bowl(), [0, 1])
-    # the bowl was knocked 60 px aside: it is another grasp now, not a failed one
-    planner.plan(_orange_in_bowl(bowl_box=(160, 100, 260, 180)), [0, 1])
+    # the look missed the bowl: nothing can be said about the grasp
+    orange = SceneGraph(objects=(SceneObject(1, "orange", 1.0, (130, 110, 170, 150)),), relations=())
+    planner.plan(orange, [1])
     assert planner.outcomes.failures == {}
-    # the grasp took the bowl (and the orange) away: nothing failed
+    # the orange's grasp took it away: nothing failed
     planner.plan(SceneGraph(objects=(SceneObject(2, "bowl", 1.0, (300, 100, 380, 160)),), relations=()), [2])
     assert planner.outcomes.failures == {}
+    # the bowl still there, wherever the look shows it (a wider look, a noisy box): it failed
+    planner.plan(_orange_in_bowl(), [0, 1])
+    planner.plan(_orange_in_bowl(bowl_box=(260, 40, 420, 200)), [0, 1])
+    assert planner.outcomes.failures == {(0, frozenset({1})): 1}
 
 
 def test_without_a_task_every_plan_stands_alone(tmp_path):

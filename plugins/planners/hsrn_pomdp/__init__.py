@@ -57,7 +57,7 @@ Ours (the paper leaves these open):
   the measured robot the nest and the cutlery in a bowl are carried whole, fruit in a bowl is not.  An ideal robot never drags and never misses, so
   the principle's chains are unchanged; Table II counts such tasks among the deviation tasks.
 - Grasps already tried (ours, ``outcomes.py``): after ``begin_task`` a step whose object is
-  still there, unmoved, at the next look failed, and the success of that action (the object
+  still on the table at the next look failed, and the success of that action (the object
   and what it was to carry) is tempered by a Beta posterior (``outcome_prior`` 0.25: two
   failed steps leave a ninth of the rate).  A carry that keeps failing (a bowl with an orange
   in it whose pinch holds the orange) gives way to taking the load off first; a child that

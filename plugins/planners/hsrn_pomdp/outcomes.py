@@ -8,9 +8,13 @@ person who has failed twice at lifting a bowl with an orange in it takes the ora
 Ours (the paper's transition uses the category rates alone):
 - Outcome.  The task trees plan, execute the plan's first grasp (with its retries) and plan
   again from a fresh look; between two plans of a task there is exactly one grasp step.  When
-  the object of the last plan's first step is still there, unmoved (same id and category, box
-  centre within ``moved_fraction`` of its box size), that step failed.  An object that left the
-  table or moved is no failure: it was taken, or it was disturbed and is another grasp now.
+  the object of the last plan's first step is still on the table (same id and category), that
+  step failed: it was to take the object off.  An object that left the table, or that this look
+  does not show, is no failure.  Where the object lies in the image says nothing here: every
+  second look without a grasp between comes from a camera further back, and the oracle's
+  moderate noise shifts boxes by more than an object's size (ids are the oracle's, stable over
+  the task; a detector that renumbers objects per frame needs the relation tracker's identity
+  rule, ``tracking.py``).
 - Belief.  The success of an action (the grasped object and the set it was to carry) is
   Bernoulli with a Beta prior whose mean is the capability rate and whose weight is
   ``prior_strength`` pseudo-trials; after ``n`` failures its posterior mean is
@@ -29,18 +33,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import numpy as np
-
 from executive.messages import Plan, SceneGraph
 
 __all__ = ["GraspOutcomes"]
-
-
-def _centre_size(bbox) -> tuple[tuple[float, float] | None, float]:
-    if bbox is None:
-        return None, 1.0
-    x1, y1, x2, y2 = bbox
-    return ((x1 + x2) / 2.0, (y1 + y2) / 2.0), max(x2 - x1, y2 - y1, 1.0)
 
 
 @dataclass
@@ -48,9 +43,8 @@ class GraspOutcomes:
     """Counts the failed grasp steps of one task and tempers their success rates."""
 
     prior_strength: float = 0.25
-    moved_fraction: float = 0.25
     failures: dict[tuple[int, frozenset], int] = field(default_factory=dict)  # (object, carries) -> n
-    _pending: tuple | None = None  # the last plan's first step: (object, carries, category, centre, size)
+    _pending: tuple | None = None  # the last plan's first step: (object, carries, category)
 
     def __post_init__(self):
         if not self.prior_strength > 0.0:
@@ -61,18 +55,13 @@ class GraspOutcomes:
         self._pending = None
 
     def observe(self, scene: SceneGraph) -> None:
-        """Count the last planned step as failed when its object is still there, unmoved."""
+        """Count the last planned step as failed when its object is still on the table."""
         pending, self._pending = self._pending, None
         if pending is None:
             return
-        obj, carries, category, centre, size = pending
-        now = next((o for o in scene.objects if o.id == obj), None)
-        if now is None or now.category != category:
+        obj, carries, category = pending
+        if not any(o.id == obj and o.category == category for o in scene.objects):
             return
-        here, _ = _centre_size(now.bbox)
-        if centre is not None and here is not None:
-            if float(np.hypot(here[0] - centre[0], here[1] - centre[1])) > self.moved_fraction * size:
-                return
         key = (obj, carries)
         self.failures[key] = self.failures.get(key, 0) + 1
 
@@ -86,8 +75,7 @@ class GraspOutcomes:
         if obj is None:
             self._pending = None
             return
-        centre, size = _centre_size(obj.bbox)
-        self._pending = (step.object, frozenset(step.carries), obj.category, centre, size)
+        self._pending = (step.object, frozenset(step.carries), obj.category)
 
     def factor(self, obj: int, carries) -> float:
         """Posterior over prior mean success of grasping ``obj`` carrying ``carries``."""
