@@ -45,9 +45,12 @@ CARRY_HEIGHT = 0.22
 CARRY_SPEED_SCALE = 0.5
 HOLD_MIN_OPENING = 0.002  # m: jaws closed further than this hold nothing
 JAW_CLOSE_TARGET = -0.01  # per side; past closed keeps squeezing with the force limit
-# a handle pinched across its 4.5 mm: squeezing past closed pushes the pads through so thin a
-# piece in the solver; a target of closed still presses with the jaws' stiffness (about 9 N)
-HANDLE_SQUEEZE_TARGET = 0.0
+# cutlery, whether pinched across a handle's 4.5 mm or gripped by its 11-24 mm wide edges:
+# squeezing past closed pushes the pads through so thin a piece in the solver (they closed to
+# under a millimetre on a fork, or it slipped out during the lift: top-down grips of cutlery in
+# the paper-like scenes, 6 of 14 held); a target of closed still presses with the jaws'
+# stiffness (about 9 N), and 14 of the same 14 held
+CUTLERY_SQUEEZE_TARGET = 0.0
 # a top-down body grasp (fruit, bread) closed below this share of the object's measured width
 # and below the absolute limit holds a wall (a bowl's is 6 mm), not the body: the smallest fruit
 # body is about 30 mm, and the absolute limit keeps a width measured too large (the box takes in
@@ -510,6 +513,7 @@ class SapienUR5eRobot(RobotPlugin):
         from .motion import PlanningError
         from .perception_grasp import GraspError
         from .robot_world import AREAS
+        from .tableware import CUTLERY
 
         started = self._sim_time
         detail: dict = {"action": action.to_dict()}
@@ -563,7 +567,7 @@ class SapienUR5eRobot(RobotPlugin):
                            "top_z": round(candidate.top_z, 4)}
         before = set(self.env.present)
         try:
-            held = self._grasp_and_lift(candidate, q_pre, detail)
+            held = self._grasp_and_lift(candidate, q_pre, detail, cutlery=action.category in CUTLERY)
             if held:
                 self._carry_and_release(candidate, AREAS[action.destination], detail)
         except PlanningError as exc:
@@ -721,13 +725,13 @@ class SapienUR5eRobot(RobotPlugin):
             # know only the table and bins, so a collision here is the table edge at worst
             return planner.plan_line(q, pose, check_collisions=False)
 
-    def _grasp_and_lift(self, candidate, q_pre, detail: dict) -> bool:
+    def _grasp_and_lift(self, candidate, q_pre, detail: dict, cutlery: bool = False) -> bool:
         agent = self.env.agent
         planner = self._motion_planner()
         self._jaws(candidate.opening / 2)
         self._run(planner.plan_to_qpos(agent.arm_qpos(), q_pre))
         self._run(self._line(agent.arm_qpos(), candidate.pose()))
-        self._jaws(HANDLE_SQUEEZE_TARGET if candidate.kind == "handle_end" else JAW_CLOSE_TARGET)
+        self._jaws(CUTLERY_SQUEEZE_TARGET if cutlery else JAW_CLOSE_TARGET)
         closed = agent.gripper_opening()
         detail["closed_opening"] = round(closed, 4)
         thin = holds_a_wall(candidate, closed)
