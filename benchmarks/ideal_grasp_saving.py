@@ -21,10 +21,9 @@ from pathlib import Path
 
 import numpy as np
 
-from executive.messages import SceneSpec
 from plugins.planners.hsrn_pomdp import HsrnPomdpPlanner
 from plugins.planners.traversal import TraversalPlanner
-from plugins.robots.sapien_ur5e.episode_evaluation import choose_targets, ideal_grasps
+from plugins.robots.sapien_ur5e.episode_evaluation import ideal_grasps, table3_scenes
 from plugins.robots.sapien_ur5e.robot_plugin import SapienUR5eRobot
 from plugins.robots.sapien_ur5e.scene_sampler import SCENE_SETS
 
@@ -45,13 +44,7 @@ def main() -> int:
     robot = SapienUR5eRobot(objects="3-6", seed=args.seed, scene_set=args.scene_set)
     rows, started = [], time.monotonic()
     try:
-        for seed in range(args.seed, args.seed + args.scenes):
-            robot.reset(SceneSpec(seed=seed))
-            robot.observe()
-            truth = robot.ground_truth()
-            if not truth.objects:
-                continue
-            chosen = choose_targets(truth, seed)
+        for seed, truth, chosen in table3_scenes(robot, args.seed, args.scenes):
             row = {"seed": seed, "objects": len(truth.objects)}
             for task in TASKS:
                 row[task] = {name: ideal_grasps(p, truth, chosen[task]) for name, p in planners.items()}

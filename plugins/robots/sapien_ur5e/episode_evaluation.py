@@ -35,7 +35,7 @@ import numpy as np
 
 from executive.plugins import Command, PlannerPlugin, RobotPlugin
 
-__all__ = ["EvalEpisodes", "EpisodeBus", "choose_targets", "ideal_grasps", "run_episode"]
+__all__ = ["EvalEpisodes", "EpisodeBus", "choose_targets", "ideal_grasps", "run_episode", "table3_scenes"]
 
 TASK_TREES = {"ST": "single_target.xml", "MT": "multiple_targets.xml", "TC": "clear_table.xml"}
 TREES_DIR = Path(__file__).resolve().parents[3] / "trees"
@@ -113,6 +113,18 @@ def choose_targets(truth, seed: int) -> dict[str, Any]:
     st = int(rng.choice(above)) if above else int(rng.choice(ids))
     mt = sorted(int(i) for i in rng.choice(ids, size=min(2, len(ids)), replace=False))
     return {"ST": [st], "MT": mt, "TC": "all"}
+
+
+def table3_scenes(robot, first_seed: int, count: int):
+    """Table III's scenes on ``robot``: (seed, ground truth, targets per task), empty tables skipped."""
+    from executive.messages import SceneSpec
+
+    for seed in range(first_seed, first_seed + count):
+        robot.reset(SceneSpec(seed=seed))
+        robot.observe()
+        truth = robot.ground_truth()
+        if truth.objects:
+            yield seed, truth, choose_targets(truth, seed)
 
 
 def ideal_grasps(planner: PlannerPlugin, truth, targets) -> int:
@@ -303,8 +315,6 @@ class EvalEpisodes(Command):
                                  "under OUT/episodes/scene<seed>_<task>_<planner>/steps/")
 
     def run(self, args: argparse.Namespace) -> int:
-        from executive.messages import SceneSpec
-
         from .robot_plugin import SapienUR5eRobot
 
         tasks = [t.strip() for t in args.tasks.split(",") if t.strip()]
@@ -328,14 +338,7 @@ class EvalEpisodes(Command):
         started = time.monotonic()
         bus = EpisodeBus(robot, planners, args.noise, args.success_rates)
         try:
-            for s in range(args.scenes):
-                seed = args.seed + s
-                robot.reset(SceneSpec(seed=seed))
-                robot.observe()
-                truth = robot.ground_truth()
-                if not truth.objects:
-                    continue
-                chosen = choose_targets(truth, seed)
+            for seed, truth, chosen in table3_scenes(robot, args.seed, args.scenes):
                 for task in tasks:
                     for planner in planners:
                         ideal = ideal_grasps(bus.switch.planners[planner], truth, chosen[task])
