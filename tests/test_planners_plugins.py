@@ -75,8 +75,16 @@ def test_pomdp_deviations_on_certain_scenes_come_only_from_the_measured_capabili
             cuts = {c: p for c, p in decision.cut.items() if (c in targets) == (p in targets)}
             cross = {c: p for c, p in decision.carried.items() if c not in targets and p in targets}
             assert cuts or cross, targets
-            # (or a carrier that itself goes along with a target: what lies on it is taken off first)
-            assert all(scene.object(p).category == "plate" or p in cross for p in cuts.values()), cuts
+            # (or a carrier that itself goes along with a target, directly or in a nest carried
+            # whole: what lies on it is taken off first)
+            def goes_with_a_target(x):
+                while x in decision.carried:
+                    x = decision.carried[x]
+                    if x in targets:
+                        return True
+                return False
+
+            assert all(scene.object(p).category == "plate" or goes_with_a_target(p) for p in cuts.values()), cuts
             for c, p in cross.items():
                 # only a measured grasp of that child alone on that carrier lets the look-ahead
                 # weigh carrying it along (no such measurement: the principle's cut)

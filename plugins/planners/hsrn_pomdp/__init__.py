@@ -52,7 +52,7 @@ Ours (the paper leaves these open):
   candidate carry edge t -> u, and the look-ahead values both ways: carried, u ends in the
   target area (eq. 4's ordinary-child penalty plus ``misplaced_penalty`` -20); grasped apart,
   it costs its retries at its grasp-alone rate and, with the drag probability, the target
-  (``lost_target_penalty`` -50).  A drag goes on down a chain: the top bowl of a three-bowl nest
+  (``lost_target_penalty`` -100).  A drag goes on down a chain: the top bowl of a three-bowl nest
   lifts the middle one, which lifts the bottom one (the product of the drags on the way).  With
   the measured robot the nest and the cutlery in a bowl are carried whole, fruit in a bowl is not.  An ideal robot never drags and never misses, so
   the principle's chains are unchanged; Table II counts such tasks among the deviation tasks.
@@ -136,8 +136,12 @@ class RewardModel:
     # ours: a non-target carried into the target area on purpose ("Children the robot cannot take
     # alone" in the module docstring)
     misplaced_penalty: float = -20.0
-    # ours: a target taken along into the non-target area is lost for the task (five grasps' worth)
-    lost_target_penalty: float = -50.0
+    # ours: a target taken along into the non-target area is lost, and the task fails: worse than
+    # ten more grasps.  At five grasps' worth (-50) the bottom bowl of a three-bowl nest was
+    # lost: taking the middle bowl off (the top one in it) was valued -50.1 against -51.6 for
+    # bringing the nest whole (two non-targets delivered), although the middle bowl lifts the
+    # bottom one 9 times in 10 (four single-target tasks of 48 paper-like scenes failed so)
+    lost_target_penalty: float = -100.0
 
 
 @dataclass
