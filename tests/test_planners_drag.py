@@ -104,3 +104,12 @@ def test_the_top_bowl_of_a_three_bowl_nest_drags_the_target_at_the_bottom_throug
     # a robot that never drags takes the two off first (the middle one carrying the top one)
     still = HsrnPomdpPlanner(success_rates_file=_rates(tmp_path, 0.0))
     assert _steps(still.plan(_three_nest(), [0])) == [(1, "non_target", (2,)), (0, "target", ())]
+
+
+def test_with_the_measured_robot_a_three_bowl_nest_is_brought_whole_for_its_bottom_bowl():
+    # the packaged capability file: a bowl in a bowl lifts the one under it 9 times in 10; taking
+    # the middle bowl off (the top one in it) would lose the target, which costs more than two
+    # non-targets delivered with it
+    planner = HsrnPomdpPlanner()
+    assert planner.capabilities.drag("bowl", "bowl") > 0.5
+    assert _steps(planner.plan(_three_nest(), [0])) == [(0, "target", (1, 2))]
