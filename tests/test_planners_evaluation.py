@@ -61,6 +61,11 @@ def test_evaluation_writes_table_markdown_and_plot(tmp_path):
             cell = none["table"][planner][kind]
             assert cell["AR_w"] == cell["AR_w_one_shot"]  # re-deciding on the truth changes nothing
             assert cell["valid_complete"] == 100.0
+    # on the truth, hsrn_pomdp departs from the principle only in the deviation tasks (judged for
+    # each task on its own: the last task's looks and planned grasp must not leak into it)
+    for kind in ("ST", "MT", "TC"):
+        cell = none["table"]["hsrn_pomdp"][kind]
+        assert cell["AR_w_excl_deviation_tasks"] == 100.0, kind
     assert result["levels"]["moderate"]["protocol"] == "closed_loop"
     assert "| hsrn_pomdp |" in (tmp_path / "table2.md").read_text()
 

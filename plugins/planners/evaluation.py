@@ -180,6 +180,9 @@ def evaluate(
                 targets_missed += len(given) < len(task.targets)
                 # A deliberate deviation task: with the true scene the POMDP differs from the
                 # principle and an ideal robot does not (the plate case); same subset for all.
+                # (a task of its own for the tracking planner: the last task's looks and grasps
+                # would otherwise count as this one's, its last step as a failed grasp here)
+                planners["hsrn_pomdp"].begin_task()
                 deviation = (
                     chain_aos(planners["hsrn_pomdp"].plan(truth, task.targets).chain) != reference
                     and chain_aos(ideal.plan(truth, task.targets).chain) == reference
