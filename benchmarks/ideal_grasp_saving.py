@@ -23,7 +23,7 @@ import numpy as np
 
 from plugins.planners.hsrn_pomdp import HsrnPomdpPlanner
 from plugins.planners.traversal import TraversalPlanner
-from plugins.robots.sapien_ur5e.episode_evaluation import ideal_grasps, table3_scenes
+from plugins.robots.sapien_ur5e.episode_evaluation import _percent_saved, ideal_grasps, table3_scenes
 from plugins.robots.sapien_ur5e.robot_plugin import SapienUR5eRobot
 from plugins.robots.sapien_ur5e.scene_sampler import SCENE_SETS
 
@@ -59,7 +59,7 @@ def main() -> int:
         base = float(np.mean([r[task]["traversal"] for r in rows]))
         ours = float(np.mean([r[task]["hsrn_pomdp"] for r in rows]))
         summary[task] = {"traversal": round(base, 3), "hsrn_pomdp": round(ours, 3),
-                         "saved_percent": round(100.0 * (base - ours) / base, 2)}
+                         "saved_percent": _percent_saved(ours, base)}
     mean_saved = round(float(np.mean([summary[t]["saved_percent"] for t in TASKS])), 2)
     print(f"| task | traversal | hsrn_pomdp | saved % |\n|---|---|---|---|")
     for task in TASKS:

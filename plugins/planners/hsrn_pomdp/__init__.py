@@ -54,7 +54,8 @@ Ours (the paper leaves these open):
   it costs its retries at its grasp-alone rate and, with the drag probability, the target
   (``lost_target_penalty`` -100).  A drag goes on down a chain: the top bowl of a three-bowl nest
   lifts the middle one, which lifts the bottom one (the product of the drags on the way).  With
-  the measured robot the nest and the cutlery in a bowl are carried whole, fruit in a bowl is not.  An ideal robot never drags and never misses, so
+  the measured robot the nest and the cutlery in a bowl are carried whole, fruit in a bowl is
+  not.  An ideal robot never drags and never misses, so
   the principle's chains are unchanged; Table II counts such tasks among the deviation tasks.
 - Grasps already tried (ours, ``outcomes.py``): after ``begin_task`` a step whose object is
   still on the table at the next look failed, and the success of that action (the object
@@ -345,7 +346,7 @@ class _Search:
                     self.grasp_rate[u] = w * alone + (1.0 - w) * self.grasp_rate[u]
         # the task's failed grasp steps, as (root, removed set) in index space -> success factor
         self.tried: dict[tuple[int, frozenset], float] = {}
-        for (obj, carries), _ in (outcomes.failures.items() if outcomes is not None else ()):
+        for obj, carries in (outcomes.failures if outcomes is not None else ()):
             if obj in self.index and all(c in self.index for c in carries):
                 k = self.index[obj]
                 self.tried[(k, frozenset({k, *(self.index[c] for c in carries)}))] = outcomes.factor(obj, carries)

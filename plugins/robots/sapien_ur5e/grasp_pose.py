@@ -35,7 +35,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .rotations import matrix_to_quat, quat_to_matrix
+from .rotations import matrix_to_quat, quat_to_matrix, yaw_matrix
 from .tableware import CUTLERY, MAX_OBJECT_HEIGHT
 
 __all__ = [
@@ -317,8 +317,7 @@ def grasp_from_depth(depth_mm: np.ndarray, intrinsics: np.ndarray, camera_pose: 
         turns = JAW_TURNS_DEG if category in ROUND_FROM_ABOVE else (0.0,)
         best = None
         for turn in turns:
-            c, s_ = math.cos(math.radians(turn)), math.sin(math.radians(turn))
-            jaw = np.array([c * closing[0] - s_ * closing[1], s_ * closing[0] + c * closing[1], 0.0])
+            jaw = yaw_matrix(math.radians(turn)) @ closing
             obstacle = _finger_obstacle(around, measure, position, jaw, opening)
             if best is None or obstacle < best[0] - JAW_TURN_TIE:
                 best = (obstacle, jaw)
