@@ -61,13 +61,21 @@ def test_evaluation_writes_table_markdown_and_plot(tmp_path):
             cell = none["table"][planner][kind]
             assert cell["AR_w"] == cell["AR_w_one_shot"]  # re-deciding on the truth changes nothing
             assert cell["valid_complete"] == 100.0
-    # on the truth, hsrn_pomdp departs from the principle only in the deviation tasks (judged for
-    # each task on its own: the last task's looks and planned grasp must not leak into it)
+    # on the truth, hsrn_pomdp departs from the principle only in the deviation tasks
     for kind in ("ST", "MT", "TC"):
         cell = none["table"]["hsrn_pomdp"][kind]
         assert cell["AR_w_excl_deviation_tasks"] == 100.0, kind
     assert result["levels"]["moderate"]["protocol"] == "closed_loop"
     assert "| hsrn_pomdp |" in (tmp_path / "table2.md").read_text()
+
+
+def test_each_task_is_judged_for_deviation_on_its_own(tmp_path):
+    # the tracking planner's last task (its looks, its last planned grasp, which would count as a
+    # failed one) must not leak into the next task's deviation check: on these 20 scenes it made
+    # MT 95.24 and TC 50.00 excluding deviations
+    result = run_evaluation(tmp_path, seed=0, scenes=20, noise=["none"])
+    table = result["levels"]["none"]["table"]["hsrn_pomdp"]
+    assert [table[k]["AR_w_excl_deviation_tasks"] for k in ("ST", "MT", "TC")] == [100.0, 100.0, 100.0]
 
 
 def test_evaluation_accepts_true_observed_pairs(tmp_path):
