@@ -1,9 +1,12 @@
-"""Tick overhead of the executive's tree runtime against plain py_trees.
+"""Tick overhead of the executive's tree runtime against plain py_trees and BehaviorTree.CPP.
 
-Builds the same 100-node tree twice -- from BehaviorTree.CPP XML through ``executive.tree`` and
-directly from py_trees classes -- ticks each many times and prints microseconds per node per
-tick. Every node is ticked on every tick: each Fallback's condition fails, so its Sequence of
-actions runs. Goal: <= 50 us per node per tick for the executive.
+Builds the same 100-node tree -- from BehaviorTree.CPP XML through ``executive.tree``, directly
+from py_trees classes, and in BehaviorTree.CPP itself (``behaviortreepy``, a test dependency) --
+ticks each many times and prints microseconds per node per tick and the ratios. Every node is
+ticked on every tick: each Fallback's condition fails, so its Sequence of actions runs. BT.CPP is
+timed twice: with the leaves as Python callbacks (the same leaf work as the others) and with its
+own C++ AlwaysFailure / AlwaysSuccess leaves (the engine alone). Goal: <= 50 us per node per tick
+for the executive.
 
     .venv/bin/python benchmarks/tick_overhead.py [--ticks 2000]
 """
@@ -55,6 +58,26 @@ def plain_py_trees():
     return root, sum(1 for _ in root.iterate())
 
 
+def btcpp_tree(python_leaves: bool):
+    """The same tree in BehaviorTree.CPP; None when behaviortreepy is not installed."""
+    try:
+        import behaviortreepy as bt
+    except ImportError:
+        return None
+    factory = bt.BehaviorTreeFactory()
+    if python_leaves:
+        factory.register_simple_condition("IsDone", lambda node: bt.NodeStatus.FAILURE)
+        factory.register_simple_action("Work", lambda node: bt.NodeStatus.SUCCESS)
+        done, work = "<IsDone/>", "<Work/>"
+    else:
+        done, work = "<AlwaysFailure/>", "<AlwaysSuccess/>"
+    groups = "".join(f"<Fallback>{done}<Sequence>" + work * ACTIONS_PER_GROUP + "</Sequence></Fallback>"
+                     for _ in range(GROUPS))
+    tree = factory.create_tree_from_text(
+        f'<root BTCPP_format="4"><BehaviorTree ID="Main"><Sequence>{groups}</Sequence></BehaviorTree></root>')
+    return factory, tree  # the factory must outlive the tree
+
+
 def measure(tick, ticks: int) -> float:
     for _ in range(max(ticks // 10, 1)):  # warm up
         tick()
@@ -82,6 +105,16 @@ def main() -> None:
     print(f"plain py_trees : {plain_us:7.2f} us per node per tick ({plain / args.ticks * 1e3:.3f} ms per tick)")
     print(f"ratio          : {ours_us / plain_us:7.2f}x   (goal: executive <= 50 us per node per tick: "
           f"{'met' if ours_us <= 50 else 'NOT met'})")
+    for python_leaves, label in ((True, "Python leaves"), (False, "C++ leaves")):
+        made = btcpp_tree(python_leaves)
+        if made is None:
+            print("BehaviorTree.CPP: behaviortreepy is not installed (pip install -e .[test])")
+            break
+        _, bt_tree = made
+        assert bt_tree.tick_exactly_once().name == "SUCCESS"
+        cpp = measure(bt_tree.tick_exactly_once, args.ticks)
+        cpp_us = cpp / (args.ticks * tree_nodes) * 1e6
+        print(f"BT.CPP ({label:13s}): {cpp_us:7.2f} us per node per tick; executive / BT.CPP = {ours_us / cpp_us:7.2f}x")
 
 
 if __name__ == "__main__":

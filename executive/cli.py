@@ -176,6 +176,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--tick-period", type=float, default=0.01, help="seconds between ticks (default: 0.01)")
     p.add_argument("--timeout", type=float, default=None, help="give up after this many seconds")
     p.add_argument("--out", type=Path, default=None, help="report directory (tick log, summary)")
+    p.add_argument("--groot", metavar="[HOST:]PORT", default=None,
+                   help="publish the running tree to Groot2 / btview on PORT and PORT+1 (host default 127.0.0.1)")
+    p.add_argument("--btlog", type=Path, default=None,
+                   help="write BT.CPP's .btlog replay file here (default with --out: OUT/tree.btlog)")
     add_bus_arguments(p)
     p.set_defaults(func=cmd_run, uses_bus=True)
 

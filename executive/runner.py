@@ -136,6 +136,30 @@ class RunReport:
         (self.out / "summary.md").write_text(f"# Run summary\n\n| field | value |\n|---|---|\n{rows}\n")
 
 
+def _start_monitors(tree: Any, args: argparse.Namespace) -> list[Any]:
+    """The ``.btlog`` file logger and the Groot2 publisher a run asked for (each has ``close``)."""
+    from .groot2 import Groot2Publisher, parse_endpoint
+    from .tree.btlog import FileLogger2
+
+    monitors: list[Any] = []
+    btlog = getattr(args, "btlog", None) or (args.out / "tree.btlog" if args.out is not None else None)
+    if btlog is not None:
+        try:
+            monitors.append(tree.add_logger(FileLogger2(tree, btlog)))
+        except (OSError, ValueError) as exc:
+            raise RunError(f"--btlog {btlog}: {getattr(exc, 'strerror', None) or exc}") from None
+    if getattr(args, "groot", None):
+        try:
+            host, port = parse_endpoint(args.groot)
+            monitors.append(Groot2Publisher(tree, port, host))
+        except (OSError, ValueError) as exc:
+            for monitor in monitors:
+                monitor.close()
+            raise RunError(f"--groot {args.groot}: {exc}") from None
+        print(f"Groot2 publisher on {host}:{port} (btview --host {host} --port {port})", file=sys.stderr)
+    return monitors
+
+
 def run_tree(args: argparse.Namespace) -> int:
     from .hosting import PluginSet
 
@@ -156,6 +180,7 @@ def run_tree(args: argparse.Namespace) -> int:
         tree = load_tree(str(tree_path), registry, context={"plugins": plugins}, inputs=inputs,
                          status_listener=report.status_change)
         report.tree = tree
+        monitors = _start_monitors(tree, args)
         privileged = plugins.privileged_kinds
         if privileged:
             print(f"note: privileged plugins (read the simulator's ground truth): {', '.join(privileged)}",
@@ -165,7 +190,11 @@ def run_tree(args: argparse.Namespace) -> int:
               file=sys.stderr)
         # BT.CPP's tickWhileRunning: ticks again at once on a node's wake-up, sleeps the period otherwise;
         # once --timeout has passed the tree is halted and the run ends RUNNING
-        status = tree.tick_while_running(args.tick_period, timeout_s=args.timeout)
+        try:
+            status = tree.tick_while_running(args.tick_period, timeout_s=args.timeout)
+        finally:
+            for monitor in monitors:
+                monitor.close()
         summary = {
             "tree": str(tree_path),
             "status": status.name,

@@ -32,6 +32,7 @@ from typing import Any, Callable
 
 from executive.tree import Condition, ScriptError, StatefulAction, Status, SyncAction, TreeRuntimeError
 from executive.tree import PortError, default_registry, load_tree
+from executive.tree.btlog import FileLogger2
 
 LETTERS = {"S": "SUCCESS", "F": "FAILURE", "R": "RUNNING"}
 LEAF_IDS = ("ScriptedAction", "ScriptedSync", "ScriptedCondition")
@@ -136,6 +137,10 @@ class ScriptedAction(StatefulAction):
 
 class ScriptedSync(SyncAction):
     def on_tick(self) -> Status:
+        # the reference registers this leaf as a SimpleActionNode, which passes through RUNNING
+        # inside its tick (seen only by status loggers: the .btlog comparison)
+        if self.status is Status.INVALID:
+            self.status = Status.RUNNING
         plan: LeafPlan = self.context["leaves"]
         return Status[plan.record(self.name, "tick", plan.next_status(self.name))]
 
@@ -163,11 +168,13 @@ TICK_CALLS = {
 
 
 def run_executive(xml: str, plans: dict[str, str], ticks: int, pause_s: float = 0.0,
-                  call: str = "tick_exactly_once") -> Trace:
-    """Load ``xml`` with executive.tree and trace ``ticks`` ticks (TreeValidationError propagates)."""
+                  call: str = "tick_exactly_once", btlog: str | None = None) -> Trace:
+    """Load ``xml`` with executive.tree and trace ``ticks`` ticks (TreeValidationError propagates);
+    with ``btlog``, every status change also goes to that ``.btlog`` file (FileLogger2)."""
     tick = TICK_CALLS[call][0]
     leaves = LeafPlan(dict(plans))
     tree = load_tree(xml, executive_registry(), context={"leaves": leaves})
+    logger = tree.add_logger(FileLogger2(tree, btlog)) if btlog else None
     records: list[TickRecord] = []
     for index in range(ticks):
         if pause_s and index == 1:
@@ -181,6 +188,8 @@ def run_executive(xml: str, plans: dict[str, str], ticks: int, pause_s: float = 
         records.append(TickRecord(leaves.take(), status.name, tree.sleep(0)))
     else:
         tree.halt()
+    if logger is not None:
+        logger.close()
     halt = leaves.take()
     blackboard = tree.blackboard
     values = {key: render_value(blackboard.get(key)) if key in blackboard else EMPTY
@@ -208,9 +217,12 @@ def _btcpp_factory(leaves: LeafPlan):
 
 
 def run_btcpp(xml: str, plans: dict[str, str], ticks: int, pause_s: float = 0.0,
-              call: str = "tick_exactly_once") -> Trace:
+              call: str = "tick_exactly_once", btlog: str | None = None) -> Trace:
     """Create ``xml`` in BehaviorTree.CPP and trace ``ticks`` calls of ``tick_exactly_once`` (or
-    ``call``); raises :class:`BtcppRefused` when BT.CPP does not create the tree."""
+    ``call``); raises :class:`BtcppRefused` when BT.CPP does not create the tree. With ``btlog``,
+    BT.CPP's own FileLogger2 writes that ``.btlog`` file."""
+    import behaviortreepy as bt
+
     tick = TICK_CALLS[call][1]
     leaves = LeafPlan(dict(plans))
     # the factory must outlive the tree: its nodes call back into what the factory registered
@@ -219,6 +231,7 @@ def run_btcpp(xml: str, plans: dict[str, str], ticks: int, pause_s: float = 0.0,
         tree = factory.create_tree_from_text(xml)
     except RuntimeError as exc:
         raise BtcppRefused(str(exc)) from None
+    logger = bt.FileLogger(tree, btlog) if btlog else None
     records: list[TickRecord] = []
     for index in range(ticks):
         if pause_s and index == 1:
@@ -232,6 +245,10 @@ def run_btcpp(xml: str, plans: dict[str, str], ticks: int, pause_s: float = 0.0,
         records.append(TickRecord(leaves.take(), status.name, bool(tree.sleep(0))))
     else:
         tree.halt_tree()
+    if logger is not None:
+        time.sleep(0.03)  # BT.CPP's writer thread drains its queue every 10 ms and not on destruction
+        logger.flush()
+        del logger  # its writer thread drains the queue and closes the file
     halt = leaves.take()
     blackboard = tree.root_blackboard()
     values = {}

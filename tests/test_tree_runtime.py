@@ -85,7 +85,7 @@ def test_json_lines_logger(h, tmp_path):
         tree.tick()
     line, reset = (tmp_path / "log.jsonl").read_text().splitlines()
     assert {k: v for k, v in json.loads(line).items() if k != "timestamp"} == {
-        "tick": 1, "node": "c", "node_id": "Counter", "previous": "IDLE", "current": "SUCCESS"}
+        "tick": 1, "node": "c", "node_id": "Counter", "previous": "IDLE", "current": "SUCCESS", "uid": 1}
     assert (json.loads(reset)["previous"], json.loads(reset)["current"]) == ("SUCCESS", "IDLE")  # the root reset
 
 

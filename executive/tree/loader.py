@@ -73,7 +73,7 @@ class _Builder:
         if self.errors or root is None:
             raise TreeValidationError(self.errors)
         return Tree(root, blackboard, main_tree_id=main_id, file=self.library.main_file, signals=self.signals,
-                    subtree_blackboards=self.subtree_blackboards)
+                    subtree_blackboards=self.subtree_blackboards, registry=self.registry)
 
     def _build(self, element: XmlElement, scope: Blackboard, tree_id: str) -> Behaviour | None:
         problems: list[TreeError] = []

@@ -31,6 +31,7 @@ class StatusChange:
     node_id: str
     previous: str
     current: str
+    uid: int = 0  # the node's uid, numbered as BT.CPP numbers them (Groot2, .btlog)
 
 
 StatusLogger = Callable[[StatusChange], None]

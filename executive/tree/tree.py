@@ -92,7 +92,8 @@ class Tree:
     """
 
     def __init__(self, root: Behaviour, blackboard: Blackboard, *, main_tree_id: str, file: str,
-                 signals: TreeSignals | None = None, subtree_blackboards: list[tuple[str, Blackboard]] | None = None):
+                 signals: TreeSignals | None = None, subtree_blackboards: list[tuple[str, Blackboard]] | None = None,
+                 registry: Any = None):
         self.root = root
         self.blackboard = blackboard
         self.main_tree_id = main_tree_id
@@ -102,7 +103,11 @@ class Tree:
         self._status: TickResult = Status.INVALID
         self.subtree_blackboards = subtree_blackboards or []
         self._loggers: list[StatusLogger] = []
+        self.registry = registry  # the NodeRegistry it was loaded with (its models go to Groot2)
         self._nodes: list[Behaviour] = list(_preorder(root))
+        # BT.CPP numbers nodes 1, 2, ... as it creates them: depth first, a subtree's nodes right
+        # after its SubTree node, which is this preorder
+        self._uids = {id(node): k + 1 for k, node in enumerate(self._nodes)}
         for node in self._nodes:
             node.status_observer = self._status_changed
 
@@ -136,6 +141,10 @@ class Tree:
         """Every node, parents before children, in document order."""
         return iter(self._nodes)
 
+    def uid(self, node: Behaviour) -> int:
+        """The node's uid as BT.CPP gives it (``_uid`` in Groot2's tree XML and in ``.btlog`` files)."""
+        return self._uids[id(node)]
+
     def find(self, name: str) -> Behaviour:
         """The first node named ``name`` (its ``name`` attribute, or its ID when unnamed)."""
         for node in self._nodes:
@@ -161,7 +170,7 @@ class Tree:
             return
         node_id = getattr(node, "node_id", lambda: type(node).__name__)()
         change = StatusChange(self.tick_count, time.time(), node.name, node_id, status_name(previous),
-                              status_name(current))
+                              status_name(current), self._uids[id(node)])
         for logger in self._loggers:
             logger(change)
 
