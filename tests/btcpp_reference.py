@@ -167,6 +167,26 @@ TICK_CALLS = {
 }
 
 
+def _tick_records(tree: Any, tick: Callable[[Any], Any], leaves: LeafPlan, ticks: int, pause_s: float,
+                  errors: Any, halt: Callable[[], Any]) -> list[TickRecord]:
+    """Tick ``ticks`` times (pausing ``pause_s`` after the first), one record per tick; a tick that
+    raises ``errors`` ends the trace with ERROR, otherwise the tree is halted at the end. ``sleep(0)``
+    returns at once in both engines: whether a wake-up was raised during the tick (and takes it)."""
+    records: list[TickRecord] = []
+    for index in range(ticks):
+        if pause_s and index == 1:
+            time.sleep(pause_s)
+        try:
+            status = tick(tree)
+        except errors:
+            records.append(TickRecord(leaves.take(), "ERROR", False))
+            break
+        records.append(TickRecord(leaves.take(), status.name, bool(tree.sleep(0))))
+    else:
+        halt()
+    return records
+
+
 def run_executive(xml: str, plans: dict[str, str], ticks: int, pause_s: float = 0.0,
                   call: str = "tick_exactly_once", btlog: str | None = None) -> Trace:
     """Load ``xml`` with executive.tree and trace ``ticks`` ticks (TreeValidationError propagates);
@@ -175,19 +195,7 @@ def run_executive(xml: str, plans: dict[str, str], ticks: int, pause_s: float = 
     leaves = LeafPlan(dict(plans))
     tree = load_tree(xml, executive_registry(), context={"leaves": leaves})
     logger = tree.add_logger(FileLogger2(tree, btlog)) if btlog else None
-    records: list[TickRecord] = []
-    for index in range(ticks):
-        if pause_s and index == 1:
-            time.sleep(pause_s)
-        try:
-            status = tick(tree)
-        except RUNTIME_ERRORS:
-            records.append(TickRecord(leaves.take(), "ERROR", False))
-            break
-        # sleep(0) returns at once: whether a wake-up was raised (and takes it), as in BT.CPP
-        records.append(TickRecord(leaves.take(), status.name, tree.sleep(0)))
-    else:
-        tree.halt()
+    records = _tick_records(tree, tick, leaves, ticks, pause_s, RUNTIME_ERRORS, tree.halt)
     if logger is not None:
         logger.close()
     halt = leaves.take()
@@ -232,19 +240,7 @@ def run_btcpp(xml: str, plans: dict[str, str], ticks: int, pause_s: float = 0.0,
     except RuntimeError as exc:
         raise BtcppRefused(str(exc)) from None
     logger = bt.FileLogger(tree, btlog) if btlog else None
-    records: list[TickRecord] = []
-    for index in range(ticks):
-        if pause_s and index == 1:
-            time.sleep(pause_s)
-        try:
-            status = tick(tree)
-        except RuntimeError:
-            records.append(TickRecord(leaves.take(), "ERROR", False))
-            break
-        # sleep(0) returns at once, True when a node emitted the wake-up signal during the tick
-        records.append(TickRecord(leaves.take(), status.name, bool(tree.sleep(0))))
-    else:
-        tree.halt_tree()
+    records = _tick_records(tree, tick, leaves, ticks, pause_s, RuntimeError, tree.halt_tree)
     if logger is not None:
         time.sleep(0.03)  # BT.CPP's writer thread drains its queue every 10 ms and not on destruction
         logger.flush()

@@ -15,64 +15,51 @@ from ..status import is_completed, tick_child
 from .ticking import BtDecorator, BtTick
 
 
-class Inverter(BtDecorator):
-    """SUCCESS becomes FAILURE and FAILURE becomes SUCCESS; RUNNING and SKIPPED pass through."""
+class _StatusMap(BtDecorator):
+    """Maps the child's result: SUCCESS to ``on_success``, FAILURE to ``on_failure`` (the child is
+    set back to idle), anything else (RUNNING, SKIPPED) to ``on_other``, or through when None."""
 
-    ID = "Inverter"
-
-    def bt_tick(self) -> BtTick:
-        self.status = Status.RUNNING
-        result = yield from tick_child(self.decorated)
-        if result is Status.SUCCESS:
-            self.reset_child()
-            return Status.FAILURE
-        if result is Status.FAILURE:
-            self.reset_child()
-            return Status.SUCCESS
-        return result
-
-
-class _Force(BtDecorator):
-    _result = Status.SUCCESS
+    on_success: Status
+    on_failure: Status
+    on_other: Status | None = None
 
     def bt_tick(self) -> BtTick:
         self.status = Status.RUNNING
         result = yield from tick_child(self.decorated)
         if is_completed(result):
             self.reset_child()
-            return self._result
-        return result
+            return self.on_success if result is Status.SUCCESS else self.on_failure
+        return result if self.on_other is None else self.on_other
 
 
-class ForceSuccess(_Force):
+class Inverter(_StatusMap):
+    """SUCCESS becomes FAILURE and FAILURE becomes SUCCESS; RUNNING and SKIPPED pass through."""
+
+    ID = "Inverter"
+    on_success, on_failure = Status.FAILURE, Status.SUCCESS
+
+
+class ForceSuccess(_StatusMap):
     """SUCCESS when the child completes, whatever its result; RUNNING and SKIPPED pass through."""
 
     ID = "ForceSuccess"
-    _result = Status.SUCCESS
+    on_success = on_failure = Status.SUCCESS
 
 
-class ForceFailure(_Force):
+class ForceFailure(_StatusMap):
     """FAILURE when the child completes, whatever its result; RUNNING and SKIPPED pass through."""
 
     ID = "ForceFailure"
-    _result = Status.FAILURE
+    on_success = on_failure = Status.FAILURE
 
 
-class KeepRunningUntilFailure(BtDecorator):
+class KeepRunningUntilFailure(_StatusMap):
     """RUNNING while the child succeeds (the child restarts on the next tick) or is skipped;
     FAILURE when it fails."""
 
     ID = "KeepRunningUntilFailure"
-
-    def bt_tick(self) -> BtTick:
-        self.status = Status.RUNNING
-        result = yield from tick_child(self.decorated)
-        if result is Status.FAILURE:
-            self.reset_child()
-            return Status.FAILURE
-        if result is Status.SUCCESS:
-            self.reset_child()
-        return Status.RUNNING  # also for SKIPPED: BT.CPP returns its own status, RUNNING
+    # also RUNNING for SKIPPED: BT.CPP returns its own status, RUNNING
+    on_success, on_failure, on_other = Status.RUNNING, Status.FAILURE, Status.RUNNING
 
 
 STATUS_DECORATORS = (Inverter, ForceSuccess, ForceFailure, KeepRunningUntilFailure)

@@ -10,8 +10,7 @@ from __future__ import annotations
 
 from py_trees.common import Status
 
-from ..status import SKIPPED, tick_child
-from .ticking import BtControl, BtTick, OrderedControl, idle_child_error
+from .ticking import OrderedControl, ReactiveControl
 
 
 class Fallback(OrderedControl):
@@ -32,32 +31,12 @@ class AsyncFallback(Fallback):
     asynchronous = True
 
 
-class ReactiveFallback(BtControl):
+class ReactiveFallback(ReactiveControl):
     """Tick every child from the first on each tick until one succeeds: a higher-priority child
     that succeeds or is RUNNING resets (halting) the lower-priority one that was running."""
 
     ID = "ReactiveFallback"
-
-    def bt_tick(self) -> BtTick:
-        all_skipped = True
-        self.status = Status.RUNNING
-        for index, child in enumerate(self.children):
-            result = yield from tick_child(child)
-            all_skipped = all_skipped and result is SKIPPED
-            if result is Status.RUNNING:
-                for other in range(len(self.children)):
-                    if other != index:
-                        self.halt_child(other)
-                return Status.RUNNING
-            if result is Status.SUCCESS:
-                self.reset_children()
-                return Status.SUCCESS
-            if result is SKIPPED:
-                self.halt_child(index)
-            elif result is not Status.FAILURE:
-                raise idle_child_error(self, index)
-        self.reset_children()
-        return SKIPPED if all_skipped else Status.FAILURE
+    ends, advances = Status.SUCCESS, Status.FAILURE
 
 
 FALLBACKS = (Fallback, AsyncFallback, ReactiveFallback)

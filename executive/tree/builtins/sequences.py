@@ -20,9 +20,7 @@ from __future__ import annotations
 
 from py_trees.common import Status
 
-from ..base import NodeConfig
-from ..status import SKIPPED, tick_child
-from .ticking import BtControl, BtTick, OrderedControl, idle_child_error
+from .ticking import OrderedControl, ReactiveControl
 
 
 class Sequence(OrderedControl):
@@ -43,7 +41,7 @@ class AsyncSequence(Sequence):
     asynchronous = True
 
 
-class SequenceWithMemory(BtControl):
+class SequenceWithMemory(OrderedControl):
     """Like Sequence, but a FAILURE does not rewind it: the next tick resumes at the child that
     failed (children before it are not ticked again); halting keeps the position too.
 
@@ -52,43 +50,15 @@ class SequenceWithMemory(BtControl):
     two synchronous children instead of one child too late."""
 
     ID = "SequenceWithMemory"
+    ends, advances = Status.FAILURE, Status.SUCCESS
+    asynchronous = True
 
-    def __init__(self, name: str, config: NodeConfig):
-        super().__init__(name, config)
-        self._index = 0
-        self._skipped = 0
+    def on_end(self) -> None:
+        for index in range(self._index, len(self.children)):
+            self.halt_child(index)
 
-    def bt_tick(self) -> BtTick:
-        children = self.children
-        count = len(children)
-        if self.status is Status.INVALID:
-            self._skipped = 0
-        self.status = Status.RUNNING
-        while self._index < count:
-            child = children[self._index]
-            was_idle = child.status is Status.INVALID
-            result = yield from tick_child(child)
-            if result is Status.RUNNING:
-                return Status.RUNNING
-            if result is Status.FAILURE:
-                for index in range(self._index, count):
-                    self.halt_child(index)
-                return Status.FAILURE
-            if result is Status.SUCCESS:
-                self._index += 1
-                if was_idle and self._index < count:
-                    self.request_wake_up()
-                    return Status.RUNNING
-            elif result is SKIPPED:
-                self._index += 1
-                self._skipped += 1
-            else:
-                raise idle_child_error(self, self._index)
-        all_skipped = self._skipped == count
-        self.reset_children()
-        self._index = 0
-        self._skipped = 0
-        return SKIPPED if all_skipped else Status.SUCCESS
+    def on_halt(self) -> None:
+        """Halting keeps the position (BT.CPP's SequenceWithMemory::halt)."""
 
 
 class SequenceStar(SequenceWithMemory):
@@ -98,33 +68,13 @@ class SequenceStar(SequenceWithMemory):
     ID = "SequenceStar"
 
 
-class ReactiveSequence(BtControl):
+class ReactiveSequence(ReactiveControl):
     """Tick every child from the first on each tick: a child that fails resets the whole sequence
     (halting a running child after it); a RUNNING child resets every other one, so a running action
     is halted as soon as an earlier condition fails."""
 
     ID = "ReactiveSequence"
-
-    def bt_tick(self) -> BtTick:
-        all_skipped = True
-        self.status = Status.RUNNING
-        for index, child in enumerate(self.children):
-            result = yield from tick_child(child)
-            all_skipped = all_skipped and result is SKIPPED
-            if result is Status.RUNNING:
-                for other in range(len(self.children)):
-                    if other != index:
-                        self.halt_child(other)
-                return Status.RUNNING
-            if result is Status.FAILURE:
-                self.reset_children()
-                return Status.FAILURE
-            if result is SKIPPED:
-                self.halt_child(index)
-            elif result is not Status.SUCCESS:
-                raise idle_child_error(self, index)
-        self.reset_children()
-        return SKIPPED if all_skipped else Status.SUCCESS
+    ends, advances = Status.FAILURE, Status.SUCCESS
 
 
 SEQUENCES = (Sequence, AsyncSequence, SequenceWithMemory, SequenceStar, ReactiveSequence)

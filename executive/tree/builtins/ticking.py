@@ -27,7 +27,7 @@ from ..status import SKIPPED, TickResult, is_completed, tick_child
 
 BtTick = Generator[Behaviour, None, TickResult]
 
-__all__ = ["BtControl", "BtDecorator", "OrderedControl", "BtTick", "check_result", "halt", "idle_child_error"]
+__all__ = ["BtControl", "BtDecorator", "OrderedControl", "ReactiveControl", "BtTick", "check_result", "halt", "idle_child_error"]
 
 
 def halt(node: Behaviour) -> None:
@@ -51,7 +51,22 @@ def idle_child_error(node: Behaviour, index: int) -> TreeRuntimeError:
     return TreeRuntimeError(f"{type(node).__name__} '{node.name}': child {index} returned IDLE")
 
 
-class BtControl(ControlNode, composites.Composite):
+class _Halting:
+    """The halt of a built-in (BT.CPP ``ControlNode::halt`` / ``DecoratorNode::halt``): for INVALID,
+    clear internal state (``on_halt``), then reset the children."""
+
+    def on_halt(self) -> None:
+        """Clear internal state when halted (BT.CPP's ``halt()`` overrides)."""
+
+    def stop(self, new_status: Status = Status.INVALID) -> None:
+        if new_status is Status.INVALID:
+            self.on_halt()
+            self.reset_children()
+        self.terminate(new_status)
+        self.status = new_status
+
+
+class BtControl(_Halting, ControlNode, composites.Composite):
     """Base of the built-in controls: a py_trees Composite ticked by :meth:`bt_tick`."""
 
     def __init__(self, name: str, config: NodeConfig):
@@ -75,19 +90,8 @@ class BtControl(ControlNode, composites.Composite):
         for child in self.children:
             halt(child)
 
-    def on_halt(self) -> None:
-        """Clear internal state when halted (BT.CPP's ``halt()`` overrides)."""
 
-    def stop(self, new_status: Status = Status.INVALID) -> None:
-        """BT.CPP ``ControlNode::halt()`` for INVALID: clear state, reset the children."""
-        if new_status is Status.INVALID:
-            self.on_halt()
-            self.reset_children()
-        self.terminate(new_status)
-        self.status = new_status
-
-
-class BtDecorator(DecoratorNode):
+class BtDecorator(_Halting, DecoratorNode):
     """Base of the built-in decorators: ticked by :meth:`bt_tick`; after each tick a child that
     completed is set back to idle (BT.CPP ``DecoratorNode::executeTick``)."""
 
@@ -107,16 +111,7 @@ class BtDecorator(DecoratorNode):
         """BT.CPP ``resetChild``: halt the child if it runs, set it back to idle."""
         halt(self.decorated)
 
-    def on_halt(self) -> None:
-        """Clear internal state when halted (BT.CPP's ``halt()`` overrides)."""
-
-    def stop(self, new_status: Status = Status.INVALID) -> None:
-        """BT.CPP ``DecoratorNode::halt()`` for INVALID: clear state, reset the child."""
-        if new_status is Status.INVALID:
-            self.on_halt()
-            self.reset_child()
-        self.terminate(new_status)
-        self.status = new_status
+    reset_children = reset_child
 
 
 class OrderedControl(BtControl):
@@ -149,8 +144,7 @@ class OrderedControl(BtControl):
             if result is Status.RUNNING:
                 return Status.RUNNING
             if result is self.ends:
-                self.reset_children()
-                self._index = 0
+                self.on_end()
                 return self.ends
             if result is self.advances:
                 self._index += 1
@@ -168,6 +162,43 @@ class OrderedControl(BtControl):
         self._skipped = 0
         return SKIPPED if all_skipped else self.advances
 
+    def on_end(self) -> None:
+        """A child returned ``ends``: rewind to the first child (SequenceWithMemory does not)."""
+        self.reset_children()
+        self._index = 0
+
     def on_halt(self) -> None:
         self._index = 0
         self._skipped = 0
+
+
+class ReactiveControl(BtControl):
+    """BT.CPP's ReactiveSequence and ReactiveFallback, one loop with two statuses swapped: every
+    child is ticked from the first on each tick; a RUNNING child halts every other one and is
+    returned; ``ends`` resets all children and is returned; ``advances`` moves on, SKIPPED is passed
+    over (and the child set back to idle), and when all advanced the control returns ``advances``
+    (SKIPPED if every child was skipped)."""
+
+    ends: Status
+    advances: Status
+
+    def bt_tick(self) -> BtTick:
+        all_skipped = True
+        self.status = Status.RUNNING
+        for index, child in enumerate(self.children):
+            result = yield from tick_child(child)
+            all_skipped = all_skipped and result is SKIPPED
+            if result is Status.RUNNING:
+                for other in range(len(self.children)):
+                    if other != index:
+                        self.halt_child(other)
+                return Status.RUNNING
+            if result is self.ends:
+                self.reset_children()
+                return self.ends
+            if result is SKIPPED:
+                self.halt_child(index)
+            elif result is not self.advances:
+                raise idle_child_error(self, index)
+        self.reset_children()
+        return SKIPPED if all_skipped else self.advances
