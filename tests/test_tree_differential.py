@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 from xml.sax.saxutils import quoteattr
 
 import pytest
-from btcpp_reference import LEAF_IDS, BtcppRefused, TickRecord, run_btcpp, run_executive, wrap_xml
+from btcpp_reference import EMPTY, LEAF_IDS, BtcppRefused, TickRecord, run_btcpp, run_executive, wrap_xml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -760,3 +760,14 @@ def test_difference_modulo_is_an_extension() -> None:
     with pytest.raises(BtcppRefused):
         run_btcpp(xml, {}, 1)
     assert run_executive(xml, {}, 1).blackboard == (("a", "3"),)
+
+
+def test_difference_set_blackboard_into_a_script_entry_keeps_the_value() -> None:
+    """BT.CPP 4.8's SetBlackboard writing a literal into an entry a Script created leaves that entry
+    without a value (the next read fails: "not initialized"); executive.tree stores the string."""
+    xml = wrap_xml('<Sequence><Script code="x := 1"/><SetBlackboard output_key="x" value="abc"/>'
+                   '<Script code="y := x"/></Sequence>')
+    reference = run_btcpp(xml, {}, 1)
+    assert reference.ticks[0].status == "ERROR" and dict(reference.blackboard)["x"] == EMPTY
+    ours = run_executive(xml, {}, 1)
+    assert ours.ticks[0].status == "SUCCESS" and dict(ours.blackboard) == {"x": "abc", "y": "abc"}
