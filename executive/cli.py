@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import sys
 from pathlib import Path
 from typing import Any, Sequence
@@ -137,8 +138,8 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     try:
         return run_tree(args)
-    except (RunError, PluginError, UserError, MessageError) as exc:
-        return _fail(str(exc), EXIT_FAILURE)
+    except (RunError, PluginError, UserError, MessageError) as exc:  # raised before the first tick
+        return _fail(str(exc), EXIT_USAGE)
 
 
 def cmd_serve(args: argparse.Namespace) -> int:
@@ -148,7 +149,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
         kind, name = parse_plugin_spec(args.plugin)
         return serve_forever(kind, name, parse_option_values(args.option), args)
     except (PluginError, UserError) as exc:
-        return _fail(str(exc), EXIT_FAILURE)
+        return _fail(str(exc), EXIT_USAGE)
 
 
 # --------------------------------------------------------------------------- parser
@@ -233,6 +234,23 @@ def _add_contributed_commands(sub: argparse._SubParsersAction) -> None:
         parser.set_defaults(func=lambda args, command=command: command.run(args))
 
 
+def _environment_error(exc: BaseException) -> str | None:
+    """One line for what the user's environment or flags caused (a file that cannot be written, a
+    malformed endpoint or zenoh config, a port that cannot be bound); None for anything else, which
+    is a bug and keeps its traceback. ``EXECUTIVE_DEBUG=1`` shows the traceback in every case."""
+    if type(exc).__name__ == "ZError":  # zenoh: drop the Rust source locations and JSON5 wrapping
+        text = str(exc)
+        quoted = re.search(r'msg: "(.*?)", location', text)
+        text = quoted.group(1) if quoted else text
+        text = re.sub(r" at /\S+?\.rs:\d+\.?", "", text).strip()
+        return f"bus configuration: {text}"
+    if isinstance(exc, OSError) and exc.filename is not None:
+        return f"{exc.filename}: {exc.strerror or exc}"
+    if isinstance(exc, ValueError) and str(exc).startswith("--zenoh-config "):
+        return str(exc)
+    return None
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -241,6 +259,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         code = 130
+    except Exception as exc:  # noqa: BLE001 -- the last boundary: one line, not a traceback
+        message = _environment_error(exc)
+        if message is None or os.environ.get("EXECUTIVE_DEBUG"):
+            raise
+        code = _fail(message, EXIT_USAGE)
     if getattr(args, "uses_bus", False):
         # Every session is closed by now, but zenoh's native threads may still release Python
         # objects; racing the interpreter's finalisation that way can abort the process after

@@ -91,7 +91,12 @@ class RunReport:
         self._log = None
         if out is not None:
             steps = out / "steps"
-            steps.mkdir(parents=True, exist_ok=True)
+            try:
+                steps.mkdir(parents=True, exist_ok=True)
+                (out / ".writable").touch()
+                (out / ".writable").unlink()
+            except OSError as exc:
+                raise RunError(f"--out {out}: cannot write the report there: {exc.strerror}") from None
             # a report describes one run: the step records of an earlier run into this directory go
             for pattern in STEP_RECORDS:
                 for old in steps.glob(pattern):

@@ -81,5 +81,43 @@ def test_plan_errors_are_one_line(run_cli, tmp_path):
 
 def test_serve_unknown_plugin_fails_cleanly(run_cli):
     result = run_cli("serve", "planner.nonexistent")
-    assert result.returncode == 1
+    assert result.returncode == 2
     assert result.stderr.strip().startswith("error: unknown planner plugin 'nonexistent'")
+
+
+def _one_line_usage_error(result, text: str) -> None:
+    assert result.returncode == 2, (result.returncode, result.stderr)
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and text in lines[0], result.stderr
+    assert "Traceback" not in result.stderr
+
+
+RUN_DOUBLES = ["trees/multiple_targets.xml", "--targets", "bowl", "--robot", f"{DOUBLES}:TableRobot",
+               "--perception", f"{DOUBLES}:GroundTruthPerception", "--planner", f"{DOUBLES}:LeafFirstPlanner"]
+
+
+def test_run_environment_errors_are_one_line_usage_errors(run_cli, tmp_path):
+    bad_config = tmp_path / "bad.json5"
+    bad_config.write_text("{bad")
+    cases = [
+        (["--out", "/proc/no_such_dir/out"], "--out /proc/no_such_dir/out: cannot write the report there: No such file or directory"),
+        (["--remote", "planner", "--connect", "notanendpoint"], "bus configuration: Endpoints must be of the form"),
+        (["--zenoh-config", str(tmp_path / "missing.json5")], f"--zenoh-config {tmp_path / 'missing.json5'}: no such file"),
+        (["--zenoh-config", str(bad_config)], f"--zenoh-config {bad_config}: line 1:1: expected"),
+        (["--robot", "no_such_robot"], "unknown robot plugin 'no_such_robot'"),
+    ]
+    for extra, text in cases:
+        _one_line_usage_error(run_cli("run", *RUN_DOUBLES, *extra), text)
+
+
+def test_serve_on_a_bad_or_busy_port_is_one_line(run_cli):
+    import socket
+
+    _one_line_usage_error(run_cli("serve", "planner.traversal", "--listen", "tcp/127.0.0.1:99999"),
+                          "bus configuration: invalid port value")
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen()
+        port = busy.getsockname()[1]
+        result = run_cli("serve", "planner.traversal", "--listen", f"tcp/127.0.0.1:{port}", timeout=60)
+    _one_line_usage_error(result, "bus configuration:")

@@ -93,7 +93,7 @@ def test_single_target_tree_rejects_two_targets(run_cli):
 
 def test_unknown_plugin_is_one_clear_line(run_cli):
     result = run_cli("run", "trees/clear_table.xml", *DOUBLE_PLUGINS, "--robot", "no_such_robot")
-    assert result.returncode == 1
+    assert result.returncode == 2  # a usage error, not a failed run
     assert result.stderr.strip().startswith("error: unknown robot plugin 'no_such_robot'")
     assert "Traceback" not in result.stderr
 

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import socket
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
@@ -79,6 +80,18 @@ def open_session(
     return zenoh.open(build_config(listen, connect, config_file, extra_json5, lease_ms, rendezvous))
 
 
+def _zenoh_reason(exc: Exception) -> str:
+    """zenoh's error text as one line: no Rust source locations, a JSON5 error as 'line L:C: what'."""
+    text = re.sub(r" at /\S+?\.rs:\d+\.?", "", str(exc))
+    where = re.search(r"--> (\d+:\d+)", text)
+    what = re.search(r"= (.+)", text)
+    if where and what:
+        return f"line {where.group(1)}: {what.group(1).strip()}"
+    if "os error 2" in text:
+        return "no such file"
+    return " ".join(text.split())
+
+
 def build_config(
     listen: Sequence[str] | None = None,
     connect: Sequence[str] | None = None,
@@ -88,7 +101,13 @@ def build_config(
     rendezvous: str = DEFAULT_ENDPOINT,
 ) -> zenoh.Config:
     """The zenoh.Config that :func:`open_session` opens (exposed for inspection and tests)."""
-    config = zenoh.Config.from_file(config_file) if config_file else zenoh.Config()
+    if config_file:
+        try:
+            config = zenoh.Config.from_file(config_file)
+        except zenoh.ZError as exc:  # name the file; zenoh's own message does not
+            raise ValueError(f"--zenoh-config {config_file}: {_zenoh_reason(exc)}") from None
+    else:
+        config = zenoh.Config()
 
     def insert(key: str, value: Any) -> None:
         config.insert_json5(key, json.dumps(value))
