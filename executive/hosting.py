@@ -60,8 +60,9 @@ class PluginHost:
 
         return handle
 
-    def close(self) -> None:
-        self._node.close()
+    def close(self, timeout_s: float = 10.0) -> None:
+        """Stop serving; wait up to ``timeout_s`` for a request being handled."""
+        self._node.close(timeout_s)
 
 
 @dataclass(frozen=True)
@@ -181,6 +182,9 @@ class PluginSet:
         self._hosts = hosts
         self._sessions = sessions
         self._plugins = plugins
+        # how long close() waits for a request a plugin is still handling (an interrupted run
+        # does not wait for the robot's motion to end)
+        self.close_timeout_s = 10.0
 
     @classmethod
     def start(cls, names: Mapping[str, str], remote: Iterable[str] = (),
@@ -246,7 +250,7 @@ class PluginSet:
 
     def close(self) -> None:
         for host in self._hosts:
-            host.close()
+            host.close(self.close_timeout_s)
         if self.calls is not None:
             self.calls.client.close()
         for plugin in self._plugins:

@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import signal
 import sys
+import threading
 import time
 from pathlib import Path
 from typing import Any, Mapping
@@ -141,6 +143,35 @@ class RunReport:
         (self.out / "summary.md").write_text(f"# Run summary\n\n| field | value |\n|---|---|\n{rows}\n")
 
 
+class _StopSignals:
+    """While active, SIGINT (Ctrl-C) and SIGTERM ask the run to stop: the tick loop halts the tree
+    and the run still writes its summary. ``received`` names the first signal that came."""
+
+    def __init__(self) -> None:
+        self.received: str | None = None
+        self._previous: dict[int, Any] = {}
+
+    def is_set(self) -> bool:
+        return self.received is not None
+
+    def _handle(self, signum: int, frame: Any) -> None:
+        if self.received is None:
+            self.received = signal.Signals(signum).name
+            print(f"\n{self.received}: halting the tree (again to force)", file=sys.stderr, flush=True)
+        else:  # a second signal: stop waiting for anything
+            raise KeyboardInterrupt
+
+    def __enter__(self) -> "_StopSignals":
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                self._previous[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
+
+
 def _start_monitors(tree: Any, args: argparse.Namespace) -> list[Any]:
     """The ``.btlog`` file logger and the Groot2 publisher a run asked for (each has ``close``)."""
     from .groot2 import Groot2Publisher, parse_endpoint
@@ -195,14 +226,18 @@ def run_tree(args: argparse.Namespace) -> int:
               file=sys.stderr)
         # BT.CPP's tickWhileRunning: ticks again at once on a node's wake-up, sleeps the period otherwise;
         # once --timeout has passed the tree is halted and the run ends RUNNING
+        stop = _StopSignals()
         try:
-            status = tree.tick_while_running(args.tick_period, timeout_s=args.timeout)
+            with stop:
+                status = tree.tick_while_running(args.tick_period, timeout_s=args.timeout, should_stop=stop.is_set)
         finally:
             for monitor in monitors:
                 monitor.close()
+        if stop.received:
+            plugins.close_timeout_s = 2.0  # do not wait for a motion the tree has halted
         summary = {
             "tree": str(tree_path),
-            "status": status.name,
+            "status": f"INTERRUPTED ({stop.received})" if stop.received else status.name,
             "ticks": tree.tick_count,
             "wall_s": round(time.monotonic() - report.started, 3),
             "grasps": tree.blackboard.get("grasps", None),
@@ -214,6 +249,10 @@ def run_tree(args: argparse.Namespace) -> int:
         }
         report.finish(summary)
     print(json.dumps(summary, default=str))
+    if stop.received:
+        where = f"; report in {args.out}" if args.out is not None else ""
+        print(f"error: interrupted by {stop.received}: the tree was halted{where}", file=sys.stderr)
+        return 128 + int(getattr(signal, stop.received))
     if status is not Status.SUCCESS:
         last = summary["failures"][-1] if summary["failures"] else f"the tree returned {status.name}"
         print(f"error: task failed: {last}", file=sys.stderr)

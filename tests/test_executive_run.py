@@ -292,3 +292,30 @@ def test_an_embedded_run_never_reaches_plugins_of_another_setup_on_the_machine(r
     finally:
         stranger.terminate()
         stranger.wait(timeout=10)
+
+
+@pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_a_signal_halts_the_run_and_keeps_its_report(tmp_path, sig, code):
+    run = subprocess.Popen([sys.executable, "-m", "executive.cli", "run", "trees/multiple_targets.xml",
+                            "--targets", "bowl,apple", *DOUBLE_PLUGINS, "-o", "robot.execute_delay_s=5",
+                            "--out", str(tmp_path)],
+                           cwd=REPO, env=executive_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        for line in run.stderr:  # wait for the first grasp to be under way
+            if "Plan SUCCESS" in line:
+                break
+        time.sleep(0.5)
+        sent = time.monotonic()
+        run.send_signal(sig)
+        out, err = run.communicate(timeout=30)
+        took = time.monotonic() - sent
+    finally:
+        run.kill()
+    assert run.returncode == code, err
+    assert took < 5.0  # not the 5 s the grasp would have taken, nor the rest of the episode
+    assert f"interrupted by {signal.Signals(sig).name}: the tree was halted; report in {tmp_path}" in err
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    # the grasp counter counts the grasp that was under way
+    assert summary["status"] == f"INTERRUPTED ({signal.Signals(sig).name})" and summary["grasps"] == 1
+    log = [json.loads(line) for line in (tmp_path / "tree_log.jsonl").read_text().splitlines()]
+    assert any(e["id"] == "ExecuteGrasp" and e["from"] == "RUNNING" and e["to"] == "IDLE" for e in log)  # halted

@@ -199,19 +199,21 @@ class Tree:
             status = self.tick_exactly_once()
         return status
 
-    def tick_while_running(self, sleep: float = 0.01, *, timeout_s: float | None = None) -> TickResult:
+    def tick_while_running(self, sleep: float = 0.01, *, timeout_s: float | None = None,
+                           should_stop: Callable[[], bool] | None = None) -> TickResult:
         """:meth:`tick_once` until the root is no longer RUNNING, sleeping ``sleep`` seconds
         between ticks unless a wake-up comes first (BT.CPP ``tickWhileRunning``).
 
-        ``timeout_s`` (this project's addition): once that many seconds have passed with the root
-        still RUNNING, the tree is halted (a run that timed out must not leave actions going) and
-        RUNNING is returned."""
+        ``timeout_s`` and ``should_stop`` (this project's additions): once that many seconds have
+        passed with the root still RUNNING, or ``should_stop()`` is true after a tick (a signal
+        arrived), the tree is halted (a run that stops must not leave actions going) and RUNNING
+        is returned."""
         deadline = None if timeout_s is None else time.monotonic() + timeout_s
         while True:
             status = self.tick_once()
             if status is not Status.RUNNING:
                 return status
-            if deadline is not None and time.monotonic() >= deadline:
+            if (deadline is not None and time.monotonic() >= deadline) or (should_stop is not None and should_stop()):
                 self.halt()
                 return Status.RUNNING
             if sleep > 0:
