@@ -93,6 +93,32 @@ def _plot(result: dict, path: Path) -> None:
     plt.close(fig)
 
 
+def _prediction(graph):
+    """A SceneGraph as the metrics read it: boxes, categories, scores, each pair's most likely class."""
+    from plugins.perception.learned.metrics import ImagePrediction
+    import numpy as np
+
+    m = len(graph.objects)
+    probs = graph.pair_probs.probs if m else np.zeros((0, 0, 5))
+    return ImagePrediction(boxes=np.array([o.bbox for o in graph.objects], dtype=float).reshape(m, 4),
+                           categories=[o.category for o in graph.objects],
+                           scores=np.array([o.score for o in graph.objects]),
+                           pair_labels=probs.argmax(axis=2) if m else np.zeros((0, 0), int))
+
+
+def _sweep_markdown(swept: dict) -> str:
+    lines = ["# Relations by detection threshold (3-class reading)", "",
+             f"Weights: `{swept['weights']}`. Choose the threshold on a validation split.", ""]
+    for split in swept["splits"]:
+        lines += [f"## {split['name']} ({split['images']} images)", "",
+                  "| head | threshold | OR | OP | IA |", "|---|---|---|---|---|"]
+        for head, rows in split["heads"].items():
+            for t, row in rows.items():
+                lines.append(f"| {ROW_NAMES[head]} | {t} | {row['OR']:.2f} | {row['OP']:.2f} | {row['IA']:.2f} |")
+        lines.append("")
+    return "\n".join(lines)
+
+
 class EvalPerceptionCommand(Command):
     help = "Table I: detection mAP and relation OR / OP / IA of every learned head on test splits"
 
@@ -102,7 +128,11 @@ class EvalPerceptionCommand(Command):
         parser.add_argument("--out", type=Path, required=True)
         parser.add_argument("--weights", type=Path, default=None, help="weights directory (default: the shipped weights)")
         parser.add_argument("--heads", default="vmrn,ggnn_vmrn,hsrn", help="comma-separated heads (default all three)")
-        parser.add_argument("--score-threshold", type=float, default=0.5)
+        parser.add_argument("--score-threshold", type=float, default=None,
+                            help="keep detections from this score (default: the plugins' own)")
+        parser.add_argument("--sweep", default=None, metavar="T1,T2,...",
+                            help="also score the relations at these detection thresholds (choose one on a "
+                                 "validation split, not the test split): threshold_sweep.json / .md")
         parser.add_argument("--limit", type=int, default=None, help="only the first N images of each split")
         parser.add_argument("--no-progress", action="store_true")
 
@@ -111,8 +141,7 @@ class EvalPerceptionCommand(Command):
         from tqdm import tqdm
 
         from executive.plugins import PluginError
-        from plugins.perception.learned.metrics import (ImagePrediction, ImageTruth, OBJECT_BINS, category_recall,
-                                                        coco_map, score_relations)
+        from plugins.perception.learned.metrics import ImageTruth, OBJECT_BINS, category_recall, coco_map, score_relations
         from plugins.perception.learned.plugin import LEARNED_PLUGINS
         from plugins.perception.learned.weights import WEIGHTS_DIR
 
@@ -132,15 +161,25 @@ class EvalPerceptionCommand(Command):
             return 2
         weights = args.weights or WEIGHTS_DIR
         try:
-            plugins = {h: LEARNED_PLUGINS[h](weights_dir=str(weights), score_threshold=args.score_threshold) for h in heads}
+            options = {} if args.score_threshold is None else {"score_threshold": args.score_threshold}
+            plugins = {h: LEARNED_PLUGINS[h](weights_dir=str(weights), **options) for h in heads}
+            sweep = sorted({float(t) for t in args.sweep.split(",") if t.strip()}) if args.sweep else []
         except PluginError as exc:
             print(f"error: {exc}", file=sys.stderr)
+            return 2
+        except ValueError:
+            print(f"error: --sweep {args.sweep}: not a comma-separated list of thresholds", file=sys.stderr)
+            return 2
+        if any(not 0.0 < t < 1.0 for t in sweep):
+            print(f"error: --sweep {args.sweep}: thresholds must lie in (0, 1)", file=sys.stderr)
             return 2
         first = plugins[heads[0]]
         import cv2
 
         started = time.perf_counter()
-        result = {"weights": str(weights), "score_threshold": args.score_threshold, "splits": []}
+        threshold = first.score_threshold
+        result = {"weights": str(weights), "score_threshold": threshold, "splits": []}
+        swept: dict = {"weights": str(weights), "thresholds": sweep, "splits": []}
         recall_out = None
         for split_dir in args.data:
             coco = json.loads((split_dir / "annotations.json").read_text())
@@ -149,6 +188,7 @@ class EvalPerceptionCommand(Command):
             anns = {a["id"]: a for a in coco["annotations"]}
             images = coco["images"][: args.limit] if args.limit else coco["images"]
             truths, preds, detections = [], {h: [] for h in heads}, []
+            sweep_preds = {(h, t): [] for h in heads for t in sweep}
             for info in tqdm(images, desc=f"perceive {split_dir.name}", unit="image", disable=args.no_progress, file=sys.stderr):
                 bgr = cv2.imread(str(split_dir / info["file_name"]), cv2.IMREAD_COLOR)
                 if bgr is None:
@@ -167,14 +207,11 @@ class EvalPerceptionCommand(Command):
                     detections.append({"image_id": info["id"], "category_id": ids[name], "score": score,
                                        "bbox": [box[0], box[1], box[2] - box[0], box[3] - box[1]]})
                 for h, plugin in plugins.items():
-                    graph = plugin.relations(features, size, scale, found)
-                    m = len(graph.objects)
-                    probs = graph.pair_probs.probs if m else np.zeros((0, 0, 5))
-                    preds[h].append(ImagePrediction(
-                        boxes=np.array([o.bbox for o in graph.objects], dtype=float).reshape(m, 4),
-                        categories=[o.category for o in graph.objects],
-                        scores=np.array([o.score for o in graph.objects]),
-                        pair_labels=probs.argmax(axis=2) if m else np.zeros((0, 0), int)))
+                    preds[h].append(_prediction(plugin.relations(features, size, scale, found)))
+                    for t in sweep:
+                        plugin.score_threshold = t
+                        sweep_preds[(h, t)].append(_prediction(plugin.relations(features, size, scale, found)))
+                    plugin.score_threshold = threshold
             if args.limit:
                 subset = dict(coco, images=images, annotations=[a for i in images for a in (anns[k] for k in i["annotation_ids"])])
                 ann_file = args.out / f".{split_dir.name}_subset.json"
@@ -191,11 +228,15 @@ class EvalPerceptionCommand(Command):
                 if plugins[h].READS_STABILITY:
                     row["five"] = score_relations(preds[h], truths, "five").to_dict()
                 split["heads"][h] = row
+            if sweep:
+                swept["splits"].append({"name": split_dir.name, "images": len(images), "heads": {
+                    h: {f"{t:g}": score_relations(sweep_preds[(h, t)], truths, "three").to_dict() for t in sweep}
+                    for h in heads}})
             if recall_out is None:
                 categories = [names[k] for k in sorted(names)]
                 recall, totals = category_recall(preds[heads[-1]], truths, categories)
                 recall_out = {"measured": True, "source": f"executive eval perception --data {split_dir}",
-                              "head": heads[-1], "score_threshold": args.score_threshold,
+                              "head": heads[-1], "score_threshold": threshold,
                               "default": round(max(0.01, float(np.mean([v for v in recall.values() if v is not None] or [1.0]))), 4),
                               # the planner reads probabilities in (0, 1]: a category never found counts as 1 %
                               "categories": {c: round(max(v, 0.01), 4) for c, v in recall.items() if v is not None},
@@ -207,5 +248,9 @@ class EvalPerceptionCommand(Command):
         _plot(result, args.out / "table1.png")
         if recall_out is not None:
             (args.out / "category_recall.json").write_text(json.dumps(recall_out, indent=1))
+        if sweep:
+            (args.out / "threshold_sweep.json").write_text(json.dumps(swept, indent=1))
+            (args.out / "threshold_sweep.md").write_text(_sweep_markdown(swept))
+            print((args.out / "threshold_sweep.md").read_text())
         print((args.out / "table1.md").read_text())
         return 0
