@@ -50,6 +50,12 @@ def _markdown(result: dict) -> str:
             lines.append(f"| {ROW_NAMES[name]} | {_fmt(det['mAP50'])} | {_fmt(det['mAP'])} | {_fmt(three['OR'])} | "
                          f"{_fmt(three['OP'])} | {_fmt(three['IA'])} | {_fmt(five and five['OR'])} | "
                          f"{_fmt(five and five['OP'])} | {_fmt(five and five['IA'])} |")
+        lines += ["", "The heads alone, on the true boxes (3-class reading; isolates relation reasoning from detection):", "",
+                  "| head | OR | OP | IA |", "|---|---|---|---|"]
+        for name, row in split["heads"].items():
+            gt = row.get("true_boxes")
+            if gt:
+                lines.append(f"| {ROW_NAMES[name]} | {_fmt(gt['OR'])} | {_fmt(gt['OP'])} | {_fmt(gt['IA'])} |")
         lines += ["", "IA (3-class) by number of objects in the image:", "",
                   "| head | " + " | ".join(split["object_bins"]) + " |", "|---|" + "---|" * len(split["object_bins"])]
         for name, row in split["heads"].items():
@@ -189,6 +195,8 @@ class EvalPerceptionCommand(Command):
             images = coco["images"][: args.limit] if args.limit else coco["images"]
             truths, preds, detections = [], {h: [] for h in heads}, []
             sweep_preds = {(h, t): [] for h in heads for t in sweep}
+            gt_preds = {h: [] for h in heads}  # the heads alone: relations on the true boxes
+            label_of = {name: k for k, name in enumerate(first.categories)}
             for info in tqdm(images, desc=f"perceive {split_dir.name}", unit="image", disable=args.no_progress, file=sys.stderr):
                 bgr = cv2.imread(str(split_dir / info["file_name"]), cv2.IMREAD_COLOR)
                 if bgr is None:
@@ -206,8 +214,14 @@ class EvalPerceptionCommand(Command):
                     name = first.categories[label]
                     detections.append({"image_id": info["id"], "category_id": ids[name], "score": score,
                                        "bbox": [box[0], box[1], box[2] - box[0], box[3] - box[1]]})
+                import torch
+
+                true_boxes = {"boxes": torch.as_tensor(truths[-1].boxes, dtype=torch.float32).reshape(n, 4),
+                              "labels": torch.as_tensor([label_of[c] for c in truths[-1].categories], dtype=torch.int64),
+                              "scores": torch.ones(n)}
                 for h, plugin in plugins.items():
                     preds[h].append(_prediction(plugin.relations(features, size, scale, found)))
+                    gt_preds[h].append(_prediction(plugin.relations(features, size, scale, true_boxes)))
                     for t in sweep:
                         plugin.score_threshold = t
                         sweep_preds[(h, t)].append(_prediction(plugin.relations(features, size, scale, found)))
@@ -224,7 +238,8 @@ class EvalPerceptionCommand(Command):
                      "detection": detection, "heads": {},
                      "object_bins": [f"{lo}-{hi}" if hi < 99 else f"{lo}+" for lo, hi in OBJECT_BINS]}
             for h in heads:
-                row = {"three": score_relations(preds[h], truths, "three").to_dict()}
+                row = {"three": score_relations(preds[h], truths, "three").to_dict(),
+                       "true_boxes": score_relations(gt_preds[h], truths, "three").to_dict()}
                 if plugins[h].READS_STABILITY:
                     row["five"] = score_relations(preds[h], truths, "five").to_dict()
                 split["heads"][h] = row
