@@ -1,6 +1,9 @@
 """Decision latency of the planners against scene size (a benchmark, not a test).
 
-    .venv/bin/python benchmarks/planner_latency.py [--repeats 40] [--seed 0]
+    .venv/bin/python benchmarks/planner_latency.py [--repeats 40] [--seed 0] [--sizes 3,6,12,20,30]
+
+(``--sizes 12,30,100,200 --repeats 5`` shows that memory grows as N^2: the belief's noisy-OR
+over support paths is computed a block of rows at a time.)
 
 For 3, 6, 12, 20 and 30 objects: moderate-noise observations of generated dining tables,
 table-clearing targets (the largest action space) and a 3-target task; prints p50 / p95 of
@@ -32,12 +35,14 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=40, help="scenes per size (default 40)")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--sizes", default=",".join(map(str, SIZES)), help="object counts (default 3,6,12,20,30)")
     args = parser.parse_args()
+    sizes = [int(n) for n in args.sizes.split(",") if n.strip()]
     sampled = HsrnPomdpPlanner(samples=64)
     sampled.NAME = "pomdp+64smp"  # the sampled-SRT choice (off by default), for its latency
     planners = [TraversalPlanner(), HsrnGreedyPlanner(), HsrnPomdpPlanner(), sampled]
     print(f"{'objects':>7} {'planner':>12} {'task':>4} {'p50 ms':>8} {'p95 ms':>8} {'peak KiB':>9}")
-    for n in SIZES:
+    for n in sizes:
         cases = []
         for k in range(args.repeats):
             rng = np.random.default_rng([args.seed, n, k])

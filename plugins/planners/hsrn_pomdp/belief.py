@@ -87,12 +87,26 @@ class SceneBelief:
         above = sup.copy()
         iterations = n if max_iterations is None else max_iterations
         for _ in range(max(iterations - 1, 0)):
-            # through[a, k, b] = P(k above a) * P(k supports b)
-            through = above[:, :, None] * sup[None, :, :]
-            new = 1.0 - (1.0 - sup) * np.prod(1.0 - through, axis=1)
+            new = 1.0 - (1.0 - sup) * _no_path_through(above, sup)
             np.fill_diagonal(new, 0.0)
             if np.max(np.abs(new - above)) < 1e-9:
                 above = new
                 break
             above = new
         return above
+
+
+# rows of ``above`` per block in _no_path_through: at most this many float64 (a, k, b) products at
+# once, so memory stays O(N^2) (32 MB) however many objects a request has
+_BLOCK_ELEMENTS = 1 << 22
+
+
+def _no_path_through(above: np.ndarray, sup: np.ndarray) -> np.ndarray:
+    """``out[a, b] = prod_k (1 - P(k above a) * P(k supports b))``, a block of rows at a time."""
+    n = above.shape[0]
+    out = np.empty_like(above)
+    block = max(1, _BLOCK_ELEMENTS // max(1, n * n))
+    for start in range(0, n, block):
+        rows = above[start:start + block]
+        out[start:start + block] = np.prod(1.0 - rows[:, :, None] * sup[None, :, :], axis=1)
+    return out
