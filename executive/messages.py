@@ -1,4 +1,4 @@
-"""The typed messages that cross plugin boundaries (DESIGN.md section 4).
+"""The typed messages that cross plugin boundaries (docs/design.md section 4).
 
 One place for every message: perception, planners, robots and the executive
 import these classes, the bus carries their ``to_dict()`` form, and files on

@@ -1,4 +1,4 @@
-"""The reference principle (DESIGN.md 5.2) on hand-made scenes, one clause at a time."""
+"""The reference principle (docs/design.md 5.2) on hand-made scenes, one clause at a time."""
 
 import pytest
 

@@ -1,4 +1,4 @@
-"""Key expressions of the tabletop bus (DESIGN.md 4.4).
+"""Key expressions of the tabletop bus (docs/design.md 4.4).
 
 Services:   ``<prefix>/<namespace>/<kind>/<plugin>/<verb>``, e.g. ``tabletop/default/perception/hsrn/perceive``
 Liveliness: ``<prefix>/<namespace>/@alive/<kind>/<plugin>``

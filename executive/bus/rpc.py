@@ -1,4 +1,4 @@
-"""Request/reply over zenoh queries (DESIGN.md 4.4).
+"""Request/reply over zenoh queries (docs/design.md 4.4).
 
 Wire protocol
 -------------

@@ -1,4 +1,4 @@
-"""Opening zenoh sessions the way every tabletop process does (DESIGN.md 4.4).
+"""Opening zenoh sessions the way every tabletop process does (docs/design.md 4.4).
 
 Peer mode, multicast scouting off, explicit endpoints.
 

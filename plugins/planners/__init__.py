@@ -1,4 +1,4 @@
-"""Planner plugins (DESIGN.md section 1, 5.2, 5.3).
+"""Planner plugins (docs/design.md section 1, 5.2, 5.3).
 
 - ``traversal``: the VMRN baseline, one object per grasp;
 - ``hsrn_greedy``: the paper's HSRN row, grasp the parent of stable support on the most likely SRT;

@@ -22,7 +22,7 @@ in this order:
   ``c_uncertain`` (argmax wrong but the truth had >= x).
 
 Also printed: how confident the noise model is when its argmax is wrong (probability on the
-truth), OR / OP / IA of the observations as DESIGN.md 5.1 defines them (all unordered pairs,
+truth), OR / OP / IA of the observations as docs/design.md 5.1 defines them (all unordered pairs,
 ``none`` included) and over related pairs only, and the closed-loop success (see
 :func:`plugins.planners.rollout.closed_loop`).
 """
@@ -133,7 +133,7 @@ def sampled_aos(observed: SceneGraph, targets, samples: int = 100, seed: int = 0
 
 
 def perception_metrics(pairs) -> dict:
-    """OR / OP / IA (DESIGN.md 5.1: all unordered pairs, none included; detections matched by
+    """OR / OP / IA (docs/design.md 5.1: all unordered pairs, none included; detections matched by
     category and IoU > 0.5, so a mislocalised box is unmatched; ``*_by_id``: matched by id) and the same recall/precision over related pairs only."""
     tp = gt = pred = 0
     rel_tp = rel_gt = rel_pred = 0
@@ -158,7 +158,7 @@ def perception_metrics(pairs) -> dict:
                     rel_tp += s == t
         tp += right
         images_right += m == n and right == n * (n - 1) // 2
-    matched = noise_metrics(pairs)  # DESIGN.md 5.1 with detection matching (category, IoU > 0.5)
+    matched = noise_metrics(pairs)  # docs/design.md 5.1 with detection matching (category, IoU > 0.5)
     return {
         "OR": matched["OR"],
         "OP": matched["OP"],

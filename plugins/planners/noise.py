@@ -31,7 +31,7 @@ Two models share that evidence/posterior step:
   separations are multiplied by ``hard_scale * exp(hard_spread * N(0, 1))`` (a per-image
   latent: clutter, lighting, occlusion), and each of its detections is *mislocalised* with
   probability ``mislocalised`` (box grown so that IoU < 0.5 with the object: an unmatched
-  detection under DESIGN.md 5.1; every pair with such an object gets a further
+  detection under docs/design.md 5.1; every pair with such an object gets a further
   ``mislocalised_scale``: its RoI features are off, so all its relations are noisy together --
   correlated pair errors through a per-object latent).  Pairs with overlapping boxes
   (touching / stacked, geometrically ambiguous) get ``near_scale``; far pairs keep the far prior
@@ -42,7 +42,7 @@ Two models share that evidence/posterior step:
 Calibration (fixed from perception alone, never from hsrn_pomdp's results), on the calibration
 set (400 generated scenes of 8-12 objects, the paper's REGRAD-v2 range, seed 123):
 
-- OR, OP and IA (:func:`measured_metrics`, as DESIGN.md 5.1 defines them: every unordered
+- OR, OP and IA (:func:`measured_metrics`, as docs/design.md 5.1 defines them: every unordered
   detected pair one prediction, ``none`` included; detections matched by category and
   IoU > 0.5, which here fails only for mislocalised boxes) each within 1.5 points of the paper's
   Table I row;
@@ -289,7 +289,7 @@ def _iou(a, b) -> float:
 
 
 def match_detections(truth: SceneGraph, observed: SceneGraph) -> list[int | None]:
-    """DESIGN.md 5.1: detections (by descending score) matched greedily, one-to-one, to ground truth
+    """docs/design.md 5.1: detections (by descending score) matched greedily, one-to-one, to ground truth
     of the same category with IoU > 0.5; the matched truth index of each detection, or None."""
     order = sorted(range(len(observed.objects)), key=lambda a: -observed.objects[a].score)
     taken: set[int] = set()
@@ -310,7 +310,7 @@ def match_detections(truth: SceneGraph, observed: SceneGraph) -> list[int | None
 
 
 def perception_metrics(pairs) -> dict:
-    """OR / OP / IA of (true, observed) SceneGraphs as DESIGN.md 5.1 (VMRN's reference code)
+    """OR / OP / IA of (true, observed) SceneGraphs as docs/design.md 5.1 (VMRN's reference code)
     defines them: every unordered detected pair is one prediction, ``none`` included; a true
     positive when both detections matched and the predicted class (the argmax) is the true class
     of the matched pair.  OR = TP / sum N_gt (N_gt - 1) / 2, OP = TP / predictions, IA = share of

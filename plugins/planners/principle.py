@@ -1,4 +1,4 @@
-"""The reference principle of DESIGN.md section 5.2 (the "annotated chain" of paper V-B).
+"""The reference principle of docs/design.md section 5.2 (the "annotated chain" of paper V-B).
 
 Everything here works on a :class:`StackingRelationTree` (an SRT: objects and
 parent -> child support edges, ``stable`` or ``weak``) and a set of targets D:

@@ -9,7 +9,7 @@ comes along, whether target or not), the rest of the scene is observed afresh th
 model (a new image: a fresh draw of the image's difficulty and every pair's evidence), and the
 planner re-decides, until it reports done.
 
-The executed chain is judged as DESIGN.md 5.2 judges a chain: its AOS (grasped objects and
+The executed chain is judged as docs/design.md 5.2 judges a chain: its AOS (grasped objects and
 their destinations) against the reference AOS of the initial true scene.
 """
 

@@ -5,7 +5,7 @@ the same to it: everything above a target is removed one object per grasp, leaf
 to root, then the target itself.  Nothing is ever carried on purpose.
 
 When the scene carries HSRN's 5-class ``pair_probs``, they are collapsed to VMRN's
-3 classes (op|np -> parent, oc|nc -> child, DESIGN.md 5.1) and the SRT is the
+3 classes (op|np -> parent, oc|nc -> child, docs/design.md 5.1) and the SRT is the
 per-pair argmax of the collapsed distribution, i.e. what a 3-class network with
 the same evidence would report.
 """
@@ -32,7 +32,7 @@ def vmrn_tree(scene: SceneGraph) -> StackingRelationTree:
     p = scene.pair_probs.probs
     ids = scene.ids
     n = len(ids)
-    # i parent of j, seen from both directions (the test-time averaging of DESIGN.md 5.1)
+    # i parent of j, seen from both directions (the test-time averaging of docs/design.md 5.1)
     parent = 0.5 * (p[:, :, 0] + p[:, :, 2] + np.transpose(p[:, :, 1] + p[:, :, 3]))
     edges = {}
     for i in range(n):

@@ -14,7 +14,7 @@ The pieces, in the order a grasp uses them::
 Poses are ``(position (3,), quaternion (4,) wxyz)`` of the TCP (the point
 between the finger pads) in the world frame, or a ``sapien.Pose``.
 
-Pitfalls of mplib 0.1.1 handled here (DESIGN.md section 6): the planner is
+Pitfalls of mplib 0.1.1 handled here (docs/design.md section 6): the planner is
 always given the explicit SRDF; it plans in a model with +-pi joint limits
 (its IK wraps solutions into [lower, lower + 2 pi)), and paths are shifted
 back by whole turns to start where the simulated arm really is; a TOPP result
