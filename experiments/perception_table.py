@@ -112,6 +112,21 @@ def _prediction(graph):
                            pair_labels=probs.argmax(axis=2) if m else np.zeros((0, 0), int))
 
 
+def _numbered_as_truth(graph, prediction, truth, true_graph: dict):
+    """``graph`` with each object's id replaced by the id of the true object it matches (VMRN's
+    matching), and ids from 1000 for detections that match nothing."""
+    from executive.messages import Relation, SceneGraph, SceneObject
+    from plugins.perception.learned.metrics import match_detections
+
+    true_ids = [o["id"] for o in true_graph["objects"]]
+    match = match_detections(prediction, truth)
+    ids = [true_ids[m] if m >= 0 else 1000 + k for k, m in enumerate(match)]
+    new = dict(zip((o.id for o in graph.objects), ids))
+    objects = tuple(SceneObject(id=new[o.id], category=o.category, score=o.score, bbox=o.bbox) for o in graph.objects)
+    relations = tuple(Relation(parent=new[r.parent], child=new[r.child], kind=r.kind) for r in graph.relations)
+    return SceneGraph(objects=objects, relations=relations, pair_probs=graph.pair_probs)
+
+
 def _sweep_markdown(swept: dict) -> str:
     lines = ["# Relations by detection threshold (3-class reading)", "",
              f"Weights: `{swept['weights']}`. Choose the threshold on a validation split.", ""]
@@ -140,6 +155,10 @@ class EvalPerceptionCommand(Command):
                             help="also score the relations at these detection thresholds (choose one on a "
                                  "validation split, not the test split): threshold_sweep.json / .md")
         parser.add_argument("--limit", type=int, default=None, help="only the first N images of each split")
+        parser.add_argument("--pairs", action="store_true",
+                            help="also write pairs_<split>_<head>.json: per image the true SceneGraph and the "
+                                 "head's, its objects numbered as the true ones they match (phantoms from 1000), "
+                                 "for `executive eval planners --pairs`")
         parser.add_argument("--no-progress", action="store_true")
 
     def run(self, args: argparse.Namespace) -> int:
@@ -196,6 +215,7 @@ class EvalPerceptionCommand(Command):
             truths, preds, detections = [], {h: [] for h in heads}, []
             sweep_preds = {(h, t): [] for h in heads for t in sweep}
             gt_preds = {h: [] for h in heads}  # the heads alone: relations on the true boxes
+            pair_records = {h: [] for h in heads}
             label_of = {name: k for k, name in enumerate(first.categories)}
             for info in tqdm(images, desc=f"perceive {split_dir.name}", unit="image", disable=args.no_progress, file=sys.stderr):
                 bgr = cv2.imread(str(split_dir / info["file_name"]), cv2.IMREAD_COLOR)
@@ -220,7 +240,12 @@ class EvalPerceptionCommand(Command):
                               "labels": torch.as_tensor([label_of[c] for c in truths[-1].categories], dtype=torch.int64),
                               "scores": torch.ones(n)}
                 for h, plugin in plugins.items():
-                    preds[h].append(_prediction(plugin.relations(features, size, scale, found)))
+                    graph = plugin.relations(features, size, scale, found)
+                    preds[h].append(_prediction(graph))
+                    if args.pairs:
+                        pair_records[h].append({"image": info["file_name"], "true": info["scene_graph"],
+                                                "observed": _numbered_as_truth(graph, preds[h][-1], truths[-1],
+                                                                               info["scene_graph"]).to_dict()})
                     gt_preds[h].append(_prediction(plugin.relations(features, size, scale, true_boxes)))
                     for t in sweep:
                         plugin.score_threshold = t
@@ -243,6 +268,8 @@ class EvalPerceptionCommand(Command):
                 if plugins[h].READS_STABILITY:
                     row["five"] = score_relations(preds[h], truths, "five").to_dict()
                 split["heads"][h] = row
+            for h in heads if args.pairs else ():
+                (args.out / f"pairs_{split_dir.name}_{h}.json").write_text(json.dumps(pair_records[h]))
             if sweep:
                 swept["splits"].append({"name": split_dir.name, "images": len(images), "heads": {
                     h: {f"{t:g}": score_relations(sweep_preds[(h, t)], truths, "three").to_dict() for t in sweep}

@@ -32,7 +32,7 @@ def load_weights(path: Path) -> tuple[dict, dict]:
     if not path.is_file():
         raise FileNotFoundError(f"no weights file {path}")
     try:
-        blob = torch.load(path, map_location="cpu", weights_only=False)
+        blob = torch.load(path, map_location="cpu", weights_only=True)  # tensors and plain data only: no code
     except Exception as exc:  # a truncated or foreign file: unpickling errors of every kind
         raise ValueError(f"{path} is not a readable weights file ({type(exc).__name__})") from None
     if not isinstance(blob, dict) or "state" not in blob or "meta" not in blob:
