@@ -28,31 +28,64 @@ import zenoh
 
 from .bus.keys import DEFAULT_NAMESPACE, DEFAULT_PREFIX, alive_key, service_key
 from .bus.node import NodeServer
-from .bus.rpc import CallResult, Client, PendingCall
+from .bus.rpc import DEFAULT_MAX_REQUEST_BYTES, CallResult, Client, PendingCall
 from .bus.session import bus_options_from_args, build_config, open_embedded_session, open_session_from_args
+from .messages import MessageError
 from .plugins import KINDS, VERBS, PeerCalls, Plugin, PluginError, load_plugin, plugin_node_name
 
 NODE_WAIT_S = 30.0
+
+
+@dataclass(frozen=True)
+class RequestLimits:
+    """What one request to a plugin may hold: ``max_request_bytes`` of payload and scenes of at
+    most ``max_objects`` objects (a planner's belief grows as N^2). ``--max-request-mib`` and
+    ``--max-objects`` set them for ``executive run`` and ``serve``."""
+
+    max_request_bytes: int = DEFAULT_MAX_REQUEST_BYTES
+    max_objects: int = 200
+
+    @classmethod
+    def from_args(cls, args: argparse.Namespace | None) -> "RequestLimits":
+        if args is None:
+            return cls()
+        mib = getattr(args, "max_request_mib", None)
+        objects = getattr(args, "max_objects", None)
+        return cls(cls.max_request_bytes if mib is None else int(mib * 1024 * 1024),
+                   cls.max_objects if objects is None else int(objects))
+
+    def check(self, request: Any) -> None:
+        """MessageError when a SceneGraph argument has more objects than allowed."""
+        if not isinstance(request, Mapping):
+            return
+        for name, value in request.items():
+            if isinstance(value, Mapping) and value.get("type") == "SceneGraph":
+                objects = value.get("body", {}).get("objects") if isinstance(value.get("body"), Mapping) else None
+                if isinstance(objects, list) and len(objects) > self.max_objects:
+                    raise MessageError(f"{name}.objects", f"{len(objects)} objects exceed the limit of "
+                                                          f"{self.max_objects} per request (--max-objects)")
 
 
 class PluginHost:
     """Serves ``plugin``'s verbs on ``session`` until :meth:`close`."""
 
     def __init__(self, plugin: Plugin, session: zenoh.Session, namespace: str = DEFAULT_NAMESPACE,
-                 prefix: str = DEFAULT_PREFIX):
+                 prefix: str = DEFAULT_PREFIX, limits: "RequestLimits | None" = None):
         self.plugin = plugin
         self.kind = plugin.KIND
         self.name = plugin.NAME or type(plugin).__name__
+        self.limits = limits or RequestLimits()
         self._lock = threading.Lock()
         self._node = NodeServer(session, self.kind, self.name, namespace, prefix)
         for verb in VERBS[self.kind].values():
-            self._node.serve(verb.name, self._handler(verb))
+            self._node.serve(verb.name, self._handler(verb), max_request_bytes=self.limits.max_request_bytes)
         self._node.announce()
 
     def _handler(self, verb):
         method = getattr(self.plugin, verb.name)
 
         def handle(request: Any) -> Any:
+            self.limits.check(request)  # before anything is built from it
             args = verb.decode_request(request)  # a MessageError becomes a structured error reply
             with self._lock:
                 result = method(*args)
@@ -221,7 +254,7 @@ class PluginSet:
                 plugin.bind_peers(peer_calls)
                 if report_dir is not None:
                     plugin.set_report_dir(Path(report_dir))
-                hosts.append(PluginHost(plugin, plugin_session, namespace, prefix))
+                hosts.append(PluginHost(plugin, plugin_session, namespace, prefix, RequestLimits.from_args(bus_args)))
             missing = calls.wait_for_nodes([k for k in KINDS if k in names], node_wait_s)
             if missing:
                 where = ", ".join(f"{k} '{calls.names[k]}'" for k in missing)
@@ -280,7 +313,7 @@ def serve_forever(kind: str, name: str, options: Mapping[str, Any], args: argpar
         # a served plugin that needs peers finds them by their default names on the same bus
         plugin.bind_peers(PluginCalls(Client(session), {k: _default_peer(k, kind, plugin.NAME) for k in KINDS},
                                       args.namespace, args.prefix))
-        host = PluginHost(plugin, session, args.namespace, args.prefix)
+        host = PluginHost(plugin, session, args.namespace, args.prefix, RequestLimits.from_args(args))
         print(f"serving {kind} plugin '{host.name}' on {args.prefix}/{args.namespace}/{kind}/{host.name}/* "
               f"(Ctrl-C to stop)", file=sys.stderr, flush=True)
         stop.wait()

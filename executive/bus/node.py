@@ -45,10 +45,10 @@ class NodeServer:
     def key(self, verb: str) -> str:
         return service_key(self.kind, self.plugin, verb, self.namespace, self.prefix)
 
-    def serve(self, verb: str, handler: Handler) -> Service:
+    def serve(self, verb: str, handler: Handler, **limits: int) -> Service:
         if verb in self.services:
             raise ValueError(f"{self.key(verb)} is already served")
-        service = self.services[verb] = Service(self.session, self.key(verb), handler)
+        service = self.services[verb] = Service(self.session, self.key(verb), handler, **limits)
         return service
 
     def announce(self) -> None:

@@ -42,6 +42,7 @@ from .liveliness import LivelinessWatcher
 
 __all__ = [
     "CallError",
+    "DEFAULT_MAX_REQUEST_BYTES",
     "CallResult",
     "Client",
     "ErrorKind",
@@ -125,6 +126,7 @@ def error_tree(error_type: str, message: str) -> dict[str, Any]:
 
 
 _STOP = object()
+DEFAULT_MAX_REQUEST_BYTES = 64 * 1024 * 1024  # a 640x480 RGB-D observation is 1.5 MB
 
 
 class Service:
@@ -136,9 +138,11 @@ class Service:
     queued with a ``ServiceClosed`` error and waits for the request in progress.
     """
 
-    def __init__(self, session: zenoh.Session, key: str, handler: Handler, *, name: str | None = None) -> None:
+    def __init__(self, session: zenoh.Session, key: str, handler: Handler, *, name: str | None = None,
+                 max_request_bytes: int = DEFAULT_MAX_REQUEST_BYTES) -> None:
         self.key = key
         self._handler = handler
+        self.max_request_bytes = int(max_request_bytes)
         self._queue: queue.SimpleQueue[Any] = queue.SimpleQueue()
         self._closing = threading.Event()
         self._lock = threading.Lock()
@@ -171,6 +175,10 @@ class Service:
         payload = query.payload
         if payload is None:
             self._reply_error(query, "BadRequest", "query carries no payload")
+            return
+        if len(payload) > self.max_request_bytes:  # refused before it is copied or decoded
+            self._reply_error(query, "PayloadTooLarge", f"request of {len(payload)} bytes exceeds this service's "
+                                                        f"limit of {self.max_request_bytes} bytes")
             return
         try:
             request = decode(payload.to_bytes())

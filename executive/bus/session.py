@@ -195,6 +195,10 @@ def add_bus_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParse
                        help=f"bus namespace, so several setups can share a network (default {DEFAULT_NAMESPACE})")
     group.add_argument("--prefix", default=DEFAULT_PREFIX, type=_part("prefix"),
                        help=f"first chunk of every key (default {DEFAULT_PREFIX})")
+    group.add_argument("--max-request-mib", type=float, default=None, metavar="MIB",
+                       help="largest request a served plugin accepts (default 64 MiB)")
+    group.add_argument("--max-objects", type=int, default=None, metavar="N",
+                       help="most objects in a scene a served plugin accepts (default 200)")
     return parser
 
 
