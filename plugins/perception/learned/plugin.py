@@ -132,7 +132,9 @@ class LearnedPerception(PerceptionPlugin):
         """The detector's pass: ``(features, resized size, scale, raw detections)`` (scores from 0.05)."""
         rgb = _check_image(rgb)
         torch.set_num_threads(self.threads)
-        image = torch.from_numpy(np.ascontiguousarray(rgb)).permute(2, 0, 1).float() / 255.0
+        # a frame decoded from the bus is a read-only view of the received bytes: torch wants its own
+        pixels = np.ascontiguousarray(rgb) if rgb.flags.writeable else np.array(rgb)
+        image = torch.from_numpy(pixels).permute(2, 0, 1).float() / 255.0
         features, sizes, scales, found = detect_with_features(self.detector, [image])
         return features, tuple(sizes[0]), scales[0], found[0]
 
