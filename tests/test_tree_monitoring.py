@@ -17,7 +17,7 @@ import pytest
 import zmq
 
 from executive.groot2 import Groot2Publisher, parse_endpoint
-from executive.tree import default_registry, load_tree
+from executive.tree import TreeValidationError, default_registry, load_tree
 from executive.tree.btlog import MAGIC, FileLogger2, read_btlog
 from executive.tree.tree_xml import tree_to_xml
 from btcpp_reference import RUNTIME_ERRORS, BtcppRefused, LeafPlan, _btcpp_factory, executive_registry, run_btcpp, run_executive
@@ -99,8 +99,10 @@ def test_tree_xml_is_the_one_btcpp_writes(xml, tmp_path):
     factory = _btcpp_factory(leaves)
     try:
         reference_tree = factory.create_tree_from_text(xml)
-    except RuntimeError:
-        pytest.skip("BT.CPP refuses this tree (test_tree_differential checks that executive.tree does too)")
+    except RuntimeError:  # BT.CPP refuses this tree: so does executive.tree, and there is no XML to compare
+        with pytest.raises(TreeValidationError):
+            load_tree(xml, executive_registry(), context={"leaves": leaves})
+        return
     reference = btcpp_tree_xml(reference_tree, tmp_path / "ref.btlog")
     del reference_tree  # before its factory: BT.CPP's timer nodes abort otherwise
     ours = tree_to_xml(load_tree(xml, executive_registry(), context={"leaves": leaves}))
