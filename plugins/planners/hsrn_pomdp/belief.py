@@ -97,8 +97,8 @@ class SceneBelief:
 
 
 # rows of ``above`` per block in _no_path_through: at most this many float64 (a, k, b) products at
-# once, so memory stays O(N^2) (32 MB) however many objects a request has
-_BLOCK_ELEMENTS = 1 << 22
+# once, so memory stays O(N^2) (8 MB for them) however many objects a request has
+_BLOCK_ELEMENTS = 1 << 20
 
 
 def _no_path_through(above: np.ndarray, sup: np.ndarray) -> np.ndarray:
