@@ -243,7 +243,8 @@ class EvalPerceptionCommand(Command):
                     graph = plugin.relations(features, size, scale, found)
                     preds[h].append(_prediction(graph))
                     if args.pairs:
-                        pair_records[h].append({"image": info["file_name"], "true": info["scene_graph"],
+                        pair_records[h].append({"image": info["file_name"], "scene": info.get("scene_index"),
+                                                "view": info.get("view"), "true": info["scene_graph"],
                                                 "observed": _numbered_as_truth(graph, preds[h][-1], truths[-1],
                                                                                info["scene_graph"]).to_dict()})
                     gt_preds[h].append(_prediction(plugin.relations(features, size, scale, true_boxes)))

@@ -4,8 +4,11 @@ The paper's Table II pairs each planner with the perception it was made for: VMR
 traversal planner, HSRN with hsrn_greedy and with hsrn_pomdp. Here each planner plans from the real
 predictions of a learned head on a test split (the (true, observed) pairs that
 ``executive eval perception --pairs`` writes) and is judged against the true scene by the reference
-principle (:mod:`plugins.planners.evaluation`, one observation per task). The oracle rows (the
-planner given the true scene) stay for comparison.
+principle (:mod:`plugins.planners.evaluation`). Two protocols: one observation per task (the chain
+planned from the image is executed as planned), and the paper's closed loop, where the planner looks
+again after every grasp: the scene's next view, without the objects already removed (when the views
+number the true objects alike; otherwise the first view again). The oracle rows (the planner given
+the true scene) stay for comparison.
 
 Writes under ``--out``: ``systems.json``, ``systems.md`` and ``systems.png``.
 """
@@ -31,6 +34,7 @@ SYSTEMS = (
     ("oracle + hsrn_pomdp", "oracle", "hsrn_pomdp"),
 )
 KINDS = ("ST", "MT", "TC")
+PHANTOM_IDS = 1000  # eval perception --pairs numbers unmatched detections from here
 
 
 def _markdown(result: dict) -> str:
@@ -39,6 +43,15 @@ def _markdown(result: dict) -> str:
              "task) and is judged on the true scene; the oracle rows plan on the true scene.", ""]
     for split, rows in result["splits"].items():
         lines += [f"## {split} ({result['images'][split]} images)", "",
+                  "| system | ST AR_f | ST AR_w | MT AR_f | MT AR_w | TC AR_f | TC AR_w | TC task success |",
+                  "|---|---|---|---|---|---|---|---|"]
+        for name, row in rows.items():
+            cells = " | ".join(f"{row[k]['AR_f']:.2f} | {row[k]['AR_w']:.2f}" for k in KINDS)
+            lines.append(f"| {name} | {cells} | {row['TC']['task_success']:.2f} |")
+        lines.append("")
+    for split, rows in result.get("closed_loop", {}).items():
+        lines += [f"## {split}, closed loop ({result['scenes'][split]} scenes): a fresh look after every grasp", "",
+                  "The planner re-decides after each grasp from the scene's next view, without the objects removed.", "",
                   "| system | ST AR_f | ST AR_w | MT AR_f | MT AR_w | TC AR_f | TC AR_w | TC task success |",
                   "|---|---|---|---|---|---|---|---|"]
         for name, row in rows.items():
@@ -75,6 +88,48 @@ def _plot(result: dict, path: Path) -> None:
     plt.close(fig)
 
 
+def restrict_observation(observed, keep: set[int]):
+    """``observed`` with only the objects in ``keep`` (and phantoms, ids from 1000), their
+    relations and their rows and columns of ``pair_probs``."""
+    import numpy as np
+
+    from executive.messages import PairProbs, SceneGraph
+
+    index = [k for k, o in enumerate(observed.objects) if o.id in keep or o.id >= PHANTOM_IDS]
+    ids = {observed.objects[k].id for k in index}
+    probs = None
+    if observed.pair_probs is not None:
+        probs = PairProbs(probs=observed.pair_probs.probs[np.ix_(index, index)])
+    return SceneGraph(objects=tuple(observed.objects[k] for k in index),
+                      relations=tuple(r for r in observed.relations if r.parent in ids and r.child in ids),
+                      pair_probs=probs)
+
+
+def scene_loops(records: list[dict]) -> list[tuple]:
+    """Per scene: (truth, first view's observation, make_observer). Later looks go round the scene's
+    other views, each without the objects already removed, when the views number the objects alike
+    (the same true objects in the same order); otherwise the first view serves every look."""
+    from executive.messages import SceneGraph
+
+    by_scene: dict = {}
+    for record in records:
+        by_scene.setdefault(record.get("scene", record.get("image")), []).append(record)
+    loops = []
+    for _, views in sorted(by_scene.items(), key=lambda item: str(item[0])):
+        views.sort(key=lambda r: r.get("view") or 0)
+        truth = SceneGraph.from_dict(views[0]["true"])
+        alike = all([o["category"] for o in v["true"]["objects"]] == [o["category"] for o in views[0]["true"]["objects"]]
+                    for v in views)
+        looks = [SceneGraph.from_dict(v["observed"]) for v in (views if alike else views[:1])]
+
+        def make_observer(looks=looks):
+            turn = iter(range(1, 10 ** 6))
+            return lambda scene, rng: restrict_observation(looks[next(turn) % len(looks)], set(scene.ids))
+
+        loops.append((truth, looks[0], make_observer))
+    return loops
+
+
 class EvalSystemsCommand(Command):
     help = "Table II on learned perception: each planner on a learned head's predictions of a test split"
 
@@ -105,16 +160,26 @@ class EvalSystemsCommand(Command):
             for head in heads:
                 if stem.endswith(f"_{head}") and not (head == "vmrn" and stem.endswith("_ggnn_vmrn")):
                     splits.setdefault(stem[: -len(head) - 1], {})[head] = f
-        result = {"pairs": str(args.pairs), "recall": recall, "seed": args.seed, "splits": {}, "images": {}}
+        result = {"pairs": str(args.pairs), "recall": recall, "seed": args.seed, "splits": {}, "images": {},
+                  "closed_loop": {}, "scenes": {}}
+        rates = str(args.success_rates) if args.success_rates else None
         try:
             for split, by_head in splits.items():
                 sources = {head: load_pairs(path) for head, path in by_head.items()}
                 any_head = next(iter(sources.values()))
                 sources["oracle"] = [(truth, truth) for truth, _ in any_head]
-                levels = evaluate(sources, args.seed, str(args.success_rates) if args.success_rates else None, recall)
+                levels = evaluate(sources, args.seed, rates, recall)
                 result["images"][split] = len(any_head)
                 result["splits"][split] = {name: levels[head]["table"][planner]
                                            for name, head, planner in SYSTEMS if head in levels}
+                # the paper's protocol: after each grasp the planner looks again (the scene's next view)
+                loops = {head: scene_loops(json.loads(path.read_text())) for head, path in by_head.items()}
+                any_loops = next(iter(loops.values()))
+                loops["oracle"] = [(truth, truth, lambda: (lambda scene, rng: scene)) for truth, _, _ in any_loops]
+                levels = evaluate(loops, args.seed, rates, recall)
+                result["scenes"][split] = len(any_loops)
+                result["closed_loop"][split] = {name: levels[head]["table"][planner]
+                                                for name, head, planner in SYSTEMS if head in levels}
         except MessageError as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 2

@@ -193,3 +193,33 @@ def test_bad_weights_and_bad_images_are_one_clear_error(weights, tmp_path):
         plugin.perceive_image("image.png")
     graph = plugin.perceive_image(np.zeros((48, 64, 3), np.uint8))  # an empty table is no error
     assert graph.pair_probs is not None
+
+
+def test_eval_perception_pairs_sweep_and_true_boxes_feed_the_systems_table(split, tmp_path):
+    """With the shipped weights: --pairs and --sweep outputs, the heads on the true boxes, and
+    `eval systems` reading the pairs in both protocols."""
+    from experiments.perception_table import EvalPerceptionCommand
+    from experiments.planners_on_perception import SYSTEMS, EvalSystemsCommand
+
+    out = tmp_path / "table1"
+    argv = ["--data", str(split), "--out", str(out), "--heads", "vmrn,hsrn", "--pairs", "--sweep", "0.3,0.6",
+            "--no-progress"]
+    assert _run(EvalPerceptionCommand, argv) == 0
+    row = json.loads((out / "table1.json").read_text())["splits"][0]["heads"]["hsrn"]
+    assert 0.0 <= row["true_boxes"]["OR"] <= 100.0
+    sweep = json.loads((out / "threshold_sweep.json").read_text())
+    assert sweep["thresholds"] == [0.3, 0.6] and set(sweep["splits"][0]["heads"]["hsrn"]) == {"0.3", "0.6"}
+    pairs = json.loads((out / f"pairs_{split.name}_hsrn.json").read_text())
+    assert len(pairs) == 4 and {p["view"] for p in pairs} == {0, 1} and len({p["scene"] for p in pairs}) == 2
+    true_ids = {o["id"] for p in pairs for o in p["true"]["objects"]}
+    assert all(o["id"] in true_ids or o["id"] >= 1000 for p in pairs for o in p["observed"]["objects"])
+
+    systems = tmp_path / "systems"
+    assert _run(EvalSystemsCommand, ["--pairs", str(out), "--out", str(systems)]) == 0
+    result = json.loads((systems / "systems.json").read_text())
+    rows = [name for name, head, _ in SYSTEMS if head in ("vmrn", "hsrn", "oracle")]
+    for table in (result["splits"][split.name], result["closed_loop"][split.name]):
+        assert list(table) == rows
+        assert all(0.0 <= table[name][kind]["AR_w"] <= 100.0 for name in rows for kind in ("ST", "MT", "TC"))
+    assert result["scenes"][split.name] == 2 and result["images"][split.name] == 4
+    assert "closed loop (2 scenes)" in (systems / "systems.md").read_text()

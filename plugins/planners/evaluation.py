@@ -150,7 +150,9 @@ def evaluate(
     recall_file: str | None = None,
     progress: Callable[[str, int, int], None] | None = None,
 ) -> dict:
-    """Table II for each observation source: ``{level: [(true, observed), ...]}``."""
+    """Table II for each observation source: ``{level: [(true, observed), ...]}``; an entry
+    ``(true, observed, make_observer)`` is run in the closed loop, its later looks from
+    ``make_observer()`` (called once per task: ``(remaining true scene, rng) -> observation``)."""
     planners = {
         "traversal": TraversalPlanner(),
         "hsrn_greedy": HsrnGreedyPlanner(),
@@ -170,7 +172,11 @@ def evaluate(
         latency = {p: [] for p in planners}
         deviations, mismatches = [], []
         targets_missed = 0
-        for scene_index, (truth, observed) in enumerate(pairs):
+        for scene_index, entry in enumerate(pairs):
+            # (truth, observed), or (truth, observed, make_observer): a source of later looks, so the
+            # planner re-decides after each grasp as with a noise level (make_observer() per task)
+            truth, observed = entry[0], entry[1]
+            make_observer = entry[2] if len(entry) > 2 else None
             srt = StackingRelationTree.from_scene(truth)
             rng = np.random.default_rng([seed, scene_index, 1])
             detected = set(observed.ids)
@@ -198,9 +204,10 @@ def evaluate(
                     report = check_chain(srt, [s for s in chain if s.object in srt.ids], task.targets)
                     # a chain that grasps under an object it does not carry knocks it over: not rational
                     one_shot = whole_chain_rational(srt, task.targets, chain) and report.valid
-                    if noise_level is not None:
+                    if noise_level is not None or make_observer is not None:
                         # the paper's protocol: re-observe and re-decide after every grasp
-                        loop = closed_loop(planner, truth, task.targets, noise_level,
+                        looks = noise_level if make_observer is None else make_observer()
+                        loop = closed_loop(planner, truth, task.targets, looks,
                                            np.random.default_rng([seed, scene_index, task_index, 3]),
                                            first_observation=observed, first_chain=chain if given else None)
                         whole, executed, first = loop.aos_ok, loop.executed, loop.first
@@ -255,7 +262,7 @@ def evaluate(
                 }
         levels[level] = {
             "scenes": len(pairs),
-            "protocol": "closed_loop" if noise_level is not None else "one_shot",
+            "protocol": "closed_loop" if noise_level is not None or any(len(e) > 2 for e in pairs) else "one_shot",
             "table": table,
             "tasks_with_missed_targets": targets_missed,
             "latency_ms": {
