@@ -37,27 +37,25 @@ KINDS = ("ST", "MT", "TC")
 PHANTOM_IDS = 1000  # eval perception --pairs numbers unmatched detections from here
 
 
+def _table(rows: dict) -> list[str]:
+    lines = ["| system | ST AR_f | ST AR_w | MT AR_f | MT AR_w | TC AR_f | TC AR_w | TC task success |",
+             "|---|---|---|---|---|---|---|---|"]
+    for name, row in rows.items():
+        cells = " | ".join(f"{row[k]['AR_f']:.2f} | {row[k]['AR_w']:.2f}" for k in KINDS)
+        lines.append(f"| {name} | {cells} | {row['TC']['task_success']:.2f} |")
+    return lines + [""]
+
+
 def _markdown(result: dict) -> str:
     lines = ["# Table II on learned perception: rationality (%) of whole systems", "",
-             "Each planner plans from a learned head's predictions on the split's images (one observation per "
-             "task) and is judged on the true scene; the oracle rows plan on the true scene.", ""]
+             "Each planner plans from a learned head's predictions on the split's images and is judged on the "
+             "true scene; the oracle rows plan on the true scene.", ""]
     for split, rows in result["splits"].items():
-        lines += [f"## {split} ({result['images'][split]} images)", "",
-                  "| system | ST AR_f | ST AR_w | MT AR_f | MT AR_w | TC AR_f | TC AR_w | TC task success |",
-                  "|---|---|---|---|---|---|---|---|"]
-        for name, row in rows.items():
-            cells = " | ".join(f"{row[k]['AR_f']:.2f} | {row[k]['AR_w']:.2f}" for k in KINDS)
-            lines.append(f"| {name} | {cells} | {row['TC']['task_success']:.2f} |")
-        lines.append("")
+        lines += [f"## {split}, one observation per task ({result['images'][split]} images)", ""] + _table(rows)
     for split, rows in result.get("closed_loop", {}).items():
         lines += [f"## {split}, closed loop ({result['scenes'][split]} scenes): a fresh look after every grasp", "",
-                  "The planner re-decides after each grasp from the scene's next view, without the objects removed.", "",
-                  "| system | ST AR_f | ST AR_w | MT AR_f | MT AR_w | TC AR_f | TC AR_w | TC task success |",
-                  "|---|---|---|---|---|---|---|---|"]
-        for name, row in rows.items():
-            cells = " | ".join(f"{row[k]['AR_f']:.2f} | {row[k]['AR_w']:.2f}" for k in KINDS)
-            lines.append(f"| {name} | {cells} | {row['TC']['task_success']:.2f} |")
-        lines.append("")
+                  "The planner re-decides after each grasp from the scene's next view, without the objects removed.",
+                  ""] + _table(rows)
     lines += ["Paper Table II (REGRAD-v2): VMRN 96.54 / 47.36 / 24.88, HSRN greedy 87.55 / 58.59 / 90.81, "
               "HSRN-POMDP 97.37 / 95.63 / 86.52 (AR_w, ST / MT / TC).", ""]
     return "\n".join(lines)

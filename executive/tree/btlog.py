@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, TYPE_CHECKING
 
-from .logging import StatusChange
+from .logging import FileLogger, StatusChange
 from .tree_xml import tree_to_xml
 
 if TYPE_CHECKING:
@@ -34,7 +34,7 @@ STATUS_CODES = {"IDLE": 0, "RUNNING": 1, "SUCCESS": 2, "FAILURE": 3, "SKIPPED": 
 _RECORD = 9
 
 
-class FileLogger2:
+class FileLogger2(FileLogger):
     """Writes every status change of ``tree`` to ``path`` (which must end in ``.btlog``, as
     BT.CPP requires). Attach with ``tree.add_logger(logger)``; ``close()`` when the run is over."""
 
@@ -57,21 +57,6 @@ class FileLogger2:
         if change.tick != self._tick:  # one flush per tick: cheap, and a crash loses little
             self._tick = change.tick
             self._file.flush()
-
-    def flush(self) -> None:
-        if self._file is not None:
-            self._file.flush()
-
-    def close(self) -> None:
-        if self._file is not None:
-            self._file.close()
-            self._file = None
-
-    def __enter__(self) -> "FileLogger2":
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
 
 
 @dataclass(frozen=True)

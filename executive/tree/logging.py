@@ -48,7 +48,28 @@ class StdoutLogger:
         stream.write(f"[tick {change.tick}] {change.node} ({change.node_id}): {change.previous} -> {change.current}\n")
 
 
-class JsonLinesLogger:
+class FileLogger:
+    """Base of the loggers that write a file: ``flush``, ``close`` (idempotent), a context manager."""
+
+    _file: IO | None = None
+
+    def flush(self) -> None:
+        if self._file is not None:
+            self._file.flush()
+
+    def close(self) -> None:
+        if self._file is not None:
+            self._file.close()
+            self._file = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+class JsonLinesLogger(FileLogger):
     """Appends one JSON object per status change to a file (``tick``, ``timestamp``, ``node``,
     ``node_id``, ``previous``, ``current``). Close it, or use it as a context manager."""
 
@@ -60,16 +81,6 @@ class JsonLinesLogger:
         if self._file is not None:
             self._file.write(json.dumps(asdict(change)) + "\n")
 
-    def close(self) -> None:
-        if self._file is not None:
-            self._file.close()
-            self._file = None
-
-    def __enter__(self) -> "JsonLinesLogger":
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
 
 
 class RecordingLogger:
