@@ -88,6 +88,12 @@ def _require_number(value: Any, where: str) -> float:
     return number
 
 
+def _require_bool(value: Any, where: str) -> bool:
+    if not isinstance(value, bool):
+        raise MessageError(where, f"expected true or false, got {value!r}")
+    return value
+
+
 def _require_str(value: Any, where: str) -> str:
     if not isinstance(value, str) or not value:
         raise MessageError(where, f"expected a non-empty string, got {value!r}")
@@ -607,6 +613,7 @@ class GraspResult:
     duration_s: float = 0.0  # simulated execution time
     moved: tuple[str, ...] = ()  # names of the objects that left the table
     failure_reason: str | None = None
+    gave_up: bool = False  # the robot will not try this object again (out of reach, too many failed tries)
 
     def to_dict(self) -> dict:
         return {
@@ -615,13 +622,14 @@ class GraspResult:
             "duration_s": self.duration_s,
             "moved": list(self.moved),
             "failure_reason": self.failure_reason,
+            "gave_up": self.gave_up,
         }
 
     @classmethod
     def from_dict(cls, data: Any) -> "GraspResult":
         data = _require_mapping(data, "")
         _check_version(data, cls.VERSION, "GraspResult")
-        _check_keys(data, ("version", "success", "duration_s", "moved", "failure_reason"), "")
+        _check_keys(data, ("version", "success", "duration_s", "moved", "failure_reason", "gave_up"), "")
         success = data.get("success")
         if not isinstance(success, bool):
             raise MessageError("success", f"expected true or false, got {success!r}")
@@ -633,6 +641,7 @@ class GraspResult:
             duration_s=_require_number(data.get("duration_s", 0.0), "duration_s"),
             moved=tuple(_require_str(m, f"moved[{k}]") for k, m in enumerate(_require_list(data.get("moved", []), "moved"))),
             failure_reason=reason,
+            gave_up=_require_bool(data.get("gave_up", False), "gave_up"),
         )
 
 

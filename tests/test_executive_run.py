@@ -319,3 +319,14 @@ def test_a_signal_halts_the_run_and_keeps_its_report(tmp_path, sig, code):
     assert summary["status"] == f"INTERRUPTED ({signal.Signals(sig).name})" and summary["grasps"] == 1
     log = [json.loads(line) for line in (tmp_path / "tree_log.jsonl").read_text().splitlines()]
     assert any(e["id"] == "ExecuteGrasp" and e["from"] == "RUNNING" and e["to"] == "IDLE" for e in log)  # halted
+
+
+def test_a_task_ends_when_the_robot_gives_up_on_an_object(run_cli, tmp_path):
+    # the apple is out of reach: the robot says it gives up, and the task ends at once with its
+    # reason instead of spending the 20-grasp budget on the apple
+    result = run_cli("run", "trees/clear_table.xml", *DOUBLE_PLUGINS, "-o", "robot.unreachable=apple", "--out", str(tmp_path))
+    assert result.returncode == 1
+    summary = summary_of(result)
+    assert summary["status"] == "FAILURE" and summary["grasps"] <= 6
+    assert summary["failures"][-1] == "GraspNotAbandoned: the robot gave up: out of reach: the apple is too far"
+    assert "error: task failed: GraspNotAbandoned: the robot gave up: out of reach" in result.stderr

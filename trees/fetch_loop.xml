@@ -52,16 +52,20 @@
           <Script code="done := true"/>
         </Sequence>
         <!-- A grasp that still fails after its retries is not fatal: the next step replans
-             from a fresh observation, and the guard above bounds the total. -->
-        <ForceSuccess>
-          <RetryUntilSuccessful num_attempts="{grasp_attempts}">
-            <Sequence>
-              <GraspBudgetLeft used="{grasps}" limit="{max_grasps}"/>
-              <Script code="grasps += 1"/>
-              <ExecuteGrasp plan="{plan}" scene="{scene}" result="{grasp_result}" removed="{removed}"/>
-            </Sequence>
-          </RetryUntilSuccessful>
-        </ForceSuccess>
+             from a fresh observation, and the guard above bounds the total; but when the robot
+             gives up on the object (out of reach, too many failed tries) the task ends here. -->
+        <Sequence>
+          <ForceSuccess>
+            <RetryUntilSuccessful num_attempts="{grasp_attempts}">
+              <Sequence>
+                <GraspBudgetLeft used="{grasps}" limit="{max_grasps}"/>
+                <Script code="grasps += 1"/>
+                <ExecuteGrasp plan="{plan}" scene="{scene}" result="{grasp_result}" removed="{removed}"/>
+              </Sequence>
+            </RetryUntilSuccessful>
+          </ForceSuccess>
+          <GraspNotAbandoned result="{grasp_result}"/>
+        </Sequence>
       </Fallback>
     </Sequence>
   </BehaviorTree>

@@ -456,4 +456,20 @@ class GraspBudgetLeft(Condition):
         return False
 
 
-TASK_NODES = (UpdateTargets, PlanIsDone, CheckTargetCount, GraspBudgetLeft)
+class GraspNotAbandoned(Condition):
+    """SUCCESS unless the robot's last GraspResult says it gave up on the object (out of reach, or
+    too many failed tries); then FAILURE with the robot's reason, so that the task ends honestly
+    instead of spending its grasp budget on an object the robot cannot take."""
+
+    description = "the robot has not given up on the last grasp's object"
+    ports = [InputPort("result", object, default=None, description="the last GraspResult (none yet: SUCCESS)")]
+
+    def check(self) -> bool:
+        result = self.get_input("result")
+        if result is None or result.success or not getattr(result, "gave_up", False):
+            return True
+        self.fail(f"the robot gave up: {result.failure_reason}")
+        return False
+
+
+TASK_NODES = (UpdateTargets, PlanIsDone, CheckTargetCount, GraspBudgetLeft, GraspNotAbandoned)

@@ -41,11 +41,13 @@ class TableRobot(RobotPlugin):
     Grasping an object lifts it together with every stable descendant; it fails when anything
     else still lies on it (or on what it carries).  ``fail_grasps`` makes the first N grasps fail
     without changing the scene, as a slipped grasp would.  ``execute_delay_s`` makes a grasp take
-    wall time, so that tests can kill the node mid-request.
+    wall time, so that tests can kill the node mid-request.  ``unreachable`` (comma-separated
+    category names) are objects it gives up on at once, as a robot does on one out of reach.
     """
 
-    def __init__(self, fail_grasps: int = 0, execute_delay_s: float = 0.0):
+    def __init__(self, fail_grasps: int = 0, execute_delay_s: float = 0.0, unreachable: str = ""):
         self.fail_grasps = int(fail_grasps)
+        self.unreachable = {c.strip() for c in str(unreachable).split(",") if c.strip()}
         self.execute_delay_s = float(execute_delay_s)
         self.scene = SceneGraph.from_dict(DEFAULT_SCENE)
         self.grasps: list[GraspAction] = []
@@ -73,6 +75,9 @@ class TableRobot(RobotPlugin):
         self.clock += 10.0
         if action.object not in self.scene.ids:
             return GraspResult(success=False, duration_s=1.0, failure_reason=f"no object {action.object} on the table")
+        if action.category in self.unreachable:
+            return GraspResult(success=False, failure_reason=f"out of reach: the {action.category} is too far",
+                               gave_up=True)
         lifted = self._stable_closure(action.object)
         blockers = [r.child for o in lifted for r in self.scene.children(o) if r.child not in lifted]
         if blockers:

@@ -66,6 +66,8 @@ RETRY_VARIATIONS = {
     "side": [(0.0, 0.0, 0.0), (0.0, -0.01, 0.0), (0.0, 0.01, 0.0), (0.0, -0.02, 0.0), (0.0, 0.02, 0.0)],
     "handle_end": [(0.0, 0.0, 0.0), (0.0, -0.004, 0.0), (0.0, 0.004, 0.0)],
 }  # (yaw about the vertical in degrees, height change m, shift along the jaws' x axis m)
+# failed tries of one object (each with a varied pose) after which the robot gives up on it
+MAX_TRIES_PER_OBJECT = 6
 # objects far from the base are out of reach straight down: the approach leans away from the
 # robot by these angles (degrees) until the arm reaches
 APPROACH_TILTS = (0.0, 15.0, 30.0, 45.0)
@@ -495,7 +497,7 @@ class SapienUR5eRobot(RobotPlugin):
             result, detail = GraspResult(success=False, duration_s=round(self._sim_time - started_sim, 3),
                                          failure_reason=f"internal error: {type(exc).__name__}: {exc}"), {}
         detail["wall_s"] = round(time.perf_counter() - started_wall, 3)
-        if self._env is not None and "grasp" in detail:  # a grasp was tried: its retry varies the pose
+        if self._env is not None and "tried" in detail:  # this object was tried: its retry varies the pose
             self._remember(action, result.success)
         if self.report_dir is not None and self._env is not None:
             self._write_step(frame, truth, action, result, detail)
@@ -505,9 +507,11 @@ class SapienUR5eRobot(RobotPlugin):
         """Write every grasp's step report (camera image, scene, plan, grasp) under ``path``; None stops."""
         self.report_dir = None if path is None else Path(path)
 
-    def _fail(self, started: float, reason: str, detail: dict, moved=()) -> tuple[GraspResult, dict]:
+    def _fail(self, started: float, reason: str, detail: dict, moved=(), gave_up: bool = False) -> tuple[GraspResult, dict]:
         detail["failure_reason"] = reason
-        return GraspResult(success=False, duration_s=round(self._sim_time - started, 3), moved=tuple(moved), failure_reason=reason), detail
+        detail["gave_up"] = gave_up
+        return GraspResult(success=False, duration_s=round(self._sim_time - started, 3), moved=tuple(moved),
+                           failure_reason=reason, gave_up=gave_up), detail
 
     def _execute(self, action: GraspAction) -> tuple[GraspResult, dict]:
         from .motion import PlanningError
@@ -527,6 +531,10 @@ class SapienUR5eRobot(RobotPlugin):
         if x2 <= 0 or y2 <= 0 or x1 >= w or y1 >= h or x2 - x1 < 2 or y2 - y1 < 2:
             return self._fail(started, f"box {list(action.bbox)} lies outside the {w}x{h} image or is empty", detail)
         attempt = self._failed_attempts(action)
+        if attempt >= MAX_TRIES_PER_OBJECT:  # varied poses did not help: say so, do not spend the budget
+            return self._fail(started, f"cannot take object {action.object} ({action.category}): {attempt} tries "
+                                       "of it failed; giving up on it", detail, gave_up=True)
+        detail["tried"] = True
         try:
             candidates = self._grasp_candidates(action, observation, attempt)
         except GraspError as exc:
@@ -560,7 +568,7 @@ class SapienUR5eRobot(RobotPlugin):
         if chosen is None:
             tried = ", ".join(f"{g[0].kind} at ({g[0].position[0]:.2f}, {g[0].position[1]:.2f}, {g[0].position[2]:.2f}) m"
                               for g in candidates if g)
-            return self._fail(started, f"out of reach: no IK solution for a {tried}", detail)
+            return self._fail(started, f"out of reach: no IK solution for a {tried}", detail, gave_up=True)
         candidate, q_pre = chosen
         detail["grasp"] = {"kind": candidate.kind, "position": [round(float(v), 4) for v in candidate.position],
                            "opening": round(candidate.opening, 4), "support_z": round(candidate.support_z, 4),
