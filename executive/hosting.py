@@ -193,8 +193,10 @@ def _executive_config(bus_args: argparse.Namespace | None, embedded_endpoint: st
     each other's plugins (their keys are the same in the default namespace).
     """
     options = bus_options_from_args(bus_args) if bus_args is not None else {"listen": None, "connect": None, "config_file": None}
+    lease_ms = options.pop("lease_ms", None)
     if not remote and not any(options.values()):
-        return build_config(listen=[], connect=[embedded_endpoint])
+        return build_config(listen=[], connect=[embedded_endpoint], lease_ms=lease_ms)
+    options["lease_ms"] = lease_ms
     config = build_config(**options)
     connect = json.loads(config.get_json("connect/endpoints")) or []
     if isinstance(connect, dict):  # zenoh also accepts per-mode endpoint maps
@@ -236,7 +238,9 @@ class PluginSet:
         options = options or {}
         namespace = getattr(bus_args, "namespace", DEFAULT_NAMESPACE) if bus_args else DEFAULT_NAMESPACE
         prefix = getattr(bus_args, "prefix", DEFAULT_PREFIX) if bus_args else DEFAULT_PREFIX
-        plugin_session, endpoint = open_embedded_session()
+        lease = getattr(bus_args, "lease", None) if bus_args is not None else None
+        plugin_session, endpoint = open_embedded_session(lease_ms=None if lease is None else int(lease * 1000))
+        node_wait_s = getattr(bus_args, "node_wait", None) or node_wait_s
         sessions = [plugin_session]
         plugins: list[Plugin] = []
         hosts: list[PluginHost] = []

@@ -60,12 +60,12 @@ def test_config_file_values_win_over_defaults(tmp_path):
 def test_cli_options_pass_through():
     parser = add_bus_arguments(argparse.ArgumentParser())
     args = parser.parse_args(["--connect", "tcp/a:1,tcp/b:2", "--connect", "tcp/c:3", "--zenoh-config", "z.json5",
-                              "--namespace", "lab"])
+                              "--namespace", "lab", "--lease", "2.5"])
     assert bus_options_from_args(args) == {"listen": None, "connect": ["tcp/a:1", "tcp/b:2", "tcp/c:3"],
-                                           "config_file": "z.json5"}
+                                           "config_file": "z.json5", "lease_ms": 2500}
     assert (args.namespace, args.prefix) == ("lab", "tabletop")
     defaults = parser.parse_args([])
-    assert bus_options_from_args(defaults) == {"listen": None, "connect": None, "config_file": None}
+    assert bus_options_from_args(defaults) == {"listen": None, "connect": None, "config_file": None, "lease_ms": None}
     with pytest.raises(SystemExit):
         parser.parse_args(["--namespace", "a/b"])
 

@@ -121,3 +121,20 @@ def test_serve_on_a_bad_or_busy_port_is_one_line(run_cli):
         port = busy.getsockname()[1]
         result = run_cli("serve", "planner.traversal", "--listen", f"tcp/127.0.0.1:{port}", timeout=60)
     _one_line_usage_error(result, "bus configuration:")
+
+
+def test_node_wait_bounds_how_long_a_run_waits_for_a_missing_node(run_cli):
+    import time
+
+    started = time.monotonic()
+    result = run_cli("run", *RUN_DOUBLES, "--remote", "planner", "--namespace", "nobody_serves_this",
+                     "--node-wait", "1", "--lease", "2")
+    took = time.monotonic() - started
+    _one_line_usage_error(result, "no bus node for planner 'LeafFirstPlanner' after 1 s")
+    assert took < 20  # the default wait alone is 30 s
+
+
+def test_lease_and_node_wait_must_be_positive(run_cli):
+    for flag in ("--lease", "--node-wait"):
+        result = run_cli("run", *RUN_DOUBLES, flag, "0")
+        assert result.returncode == 2 and "must be more than 0 seconds" in result.stderr

@@ -199,7 +199,21 @@ def add_bus_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParse
                        help="largest request a served plugin accepts (default 64 MiB)")
     group.add_argument("--max-objects", type=int, default=None, metavar="N",
                        help="most objects in a scene a served plugin accepts (default 200)")
+    group.add_argument("--lease", type=_positive_seconds, default=None, metavar="S",
+                       help="link lease: a peer that stays silent this long counts as gone (zenoh default 10 s)")
+    group.add_argument("--node-wait", type=_positive_seconds, default=None, metavar="S",
+                       help="how long a run waits for the plugin nodes it needs (default 30 s)")
     return parser
+
+
+def _positive_seconds(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number of seconds") from None
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"{text!r}: must be more than 0 seconds")
+    return value
 
 
 def _part(what: str):
@@ -214,10 +228,12 @@ def _part(what: str):
 
 def bus_options_from_args(args: argparse.Namespace) -> dict[str, Any]:
     """The keyword arguments of :func:`open_session` carried by parsed CLI args."""
+    lease = getattr(args, "lease", None)
     return {
         "listen": _flatten(getattr(args, "listen", None)),
         "connect": _flatten(getattr(args, "connect", None)),
         "config_file": getattr(args, "zenoh_config", None),
+        "lease_ms": None if lease is None else int(lease * 1000),
     }
 
 
