@@ -51,9 +51,24 @@ def idle_child_error(node: Behaviour, index: int) -> TreeRuntimeError:
     return TreeRuntimeError(f"{type(node).__name__} '{node.name}': child {index} returned IDLE")
 
 
-class _Halting:
-    """The halt of a built-in (BT.CPP ``ControlNode::halt`` / ``DecoratorNode::halt``): for INVALID,
-    clear internal state (``on_halt``), then reset the children."""
+class _BuiltinNode:
+    """What every built-in does around its BT.CPP ``tick()`` (:meth:`bt_tick`): BT.CPP's
+    ``executeTick`` (the result becomes the status, except SKIPPED; then :meth:`after_tick`) and its
+    ``halt`` (for INVALID: clear internal state in ``on_halt``, then reset the children)."""
+
+    def bt_tick(self) -> BtTick:
+        raise NotImplementedError
+
+    def after_tick(self) -> None:
+        """What follows the tick (a decorator resets a child that completed)."""
+
+    def tick(self) -> Iterator[Behaviour]:
+        result = check_result(self, (yield from self.bt_tick()))
+        if result is not SKIPPED:
+            self.status = result
+        self.after_tick()
+        yield self
+        return SKIPPED if result is SKIPPED else None
 
     def on_halt(self) -> None:
         """Clear internal state when halted (BT.CPP's ``halt()`` overrides)."""
@@ -66,22 +81,12 @@ class _Halting:
         self.status = new_status
 
 
-class BtControl(_Halting, ControlNode, composites.Composite):
+class BtControl(_BuiltinNode, ControlNode, composites.Composite):
     """Base of the built-in controls: a py_trees Composite ticked by :meth:`bt_tick`."""
 
     def __init__(self, name: str, config: NodeConfig):
         composites.Composite.__init__(self, name)
         self._bind(config)
-
-    def bt_tick(self) -> BtTick:
-        raise NotImplementedError
-
-    def tick(self) -> Iterator[Behaviour]:
-        result = check_result(self, (yield from self.bt_tick()))
-        if result is not SKIPPED:
-            self.status = result
-        yield self
-        return SKIPPED if result is SKIPPED else None
 
     def halt_child(self, index: int) -> None:
         halt(self.children[index])
@@ -91,21 +96,13 @@ class BtControl(_Halting, ControlNode, composites.Composite):
             halt(child)
 
 
-class BtDecorator(_Halting, DecoratorNode):
+class BtDecorator(_BuiltinNode, DecoratorNode):
     """Base of the built-in decorators: ticked by :meth:`bt_tick`; after each tick a child that
     completed is set back to idle (BT.CPP ``DecoratorNode::executeTick``)."""
 
-    def bt_tick(self) -> BtTick:
-        raise NotImplementedError
-
-    def tick(self) -> Iterator[Behaviour]:
-        result = check_result(self, (yield from self.bt_tick()))
-        if result is not SKIPPED:
-            self.status = result
+    def after_tick(self) -> None:
         if is_completed(self.decorated.status):
             halt(self.decorated)
-        yield self
-        return SKIPPED if result is SKIPPED else None
 
     def reset_child(self) -> None:
         """BT.CPP ``resetChild``: halt the child if it runs, set it back to idle."""
