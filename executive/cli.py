@@ -246,7 +246,9 @@ def _environment_error(exc: BaseException) -> str | None:
         return f"bus configuration: {text}"
     if isinstance(exc, OSError) and exc.filename is not None:
         return f"{exc.filename}: {exc.strerror or exc}"
-    if isinstance(exc, ValueError) and str(exc).startswith("--zenoh-config "):
+    from .bus.session import BusConfigError
+
+    if isinstance(exc, BusConfigError):
         return str(exc)
     return None
 

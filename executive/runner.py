@@ -95,15 +95,13 @@ class RunReport:
             steps = out / "steps"
             try:
                 steps.mkdir(parents=True, exist_ok=True)
-                (out / ".writable").touch()
-                (out / ".writable").unlink()
+                self._log = (out / "tree_log.jsonl").open("w")
             except OSError as exc:
                 raise RunError(f"--out {out}: cannot write the report there: {exc.strerror}") from None
             # a report describes one run: the step records of an earlier run into this directory go
             for pattern in STEP_RECORDS:
                 for old in steps.glob(pattern):
                     old.unlink()
-            self._log = (out / "tree_log.jsonl").open("w")
 
     def status_change(self, node: str, node_id: str, previous: str, current: str) -> None:
         event = {"t": round(time.monotonic() - self.started, 4), "node": node, "id": node_id,

@@ -42,6 +42,7 @@ from .keys import DEFAULT_NAMESPACE, DEFAULT_PREFIX, validate_part
 __all__ = [
     "DEFAULT_ENDPOINT",
     "add_bus_arguments",
+    "BusConfigError",
     "bus_options_from_args",
     "free_loopback_endpoint",
     "open_embedded_session",
@@ -80,6 +81,10 @@ def open_session(
     return zenoh.open(build_config(listen, connect, config_file, extra_json5, lease_ms, rendezvous))
 
 
+class BusConfigError(ValueError):
+    """The user's bus configuration cannot be used (the message names the flag and says why)."""
+
+
 def _zenoh_reason(exc: Exception) -> str:
     """zenoh's error text as one line: no Rust source locations, a JSON5 error as 'line L:C: what'."""
     text = re.sub(r" at /\S+?\.rs:\d+\.?", "", str(exc))
@@ -105,7 +110,7 @@ def build_config(
         try:
             config = zenoh.Config.from_file(config_file)
         except zenoh.ZError as exc:  # name the file; zenoh's own message does not
-            raise ValueError(f"--zenoh-config {config_file}: {_zenoh_reason(exc)}") from None
+            raise BusConfigError(f"--zenoh-config {config_file}: {_zenoh_reason(exc)}") from None
     else:
         config = zenoh.Config()
 
