@@ -163,6 +163,7 @@ class EvalPerceptionCommand(Command):
 
     def run(self, args: argparse.Namespace) -> int:
         import numpy as np
+        import torch
         from tqdm import tqdm
 
         from executive.plugins import PluginError
@@ -234,8 +235,6 @@ class EvalPerceptionCommand(Command):
                     name = first.categories[label]
                     detections.append({"image_id": info["id"], "category_id": ids[name], "score": score,
                                        "bbox": [box[0], box[1], box[2] - box[0], box[3] - box[1]]})
-                import torch
-
                 true_boxes = {"boxes": torch.as_tensor(truths[-1].boxes, dtype=torch.float32).reshape(n, 4),
                               "labels": torch.as_tensor([label_of[c] for c in truths[-1].categories], dtype=torch.int64),
                               "scores": torch.ones(n)}
@@ -249,9 +248,7 @@ class EvalPerceptionCommand(Command):
                                                                                info["scene_graph"]).to_dict()})
                     gt_preds[h].append(_prediction(plugin.relations(features, size, scale, true_boxes)))
                     for t in sweep:
-                        plugin.score_threshold = t
-                        sweep_preds[(h, t)].append(_prediction(plugin.relations(features, size, scale, found)))
-                    plugin.score_threshold = threshold
+                        sweep_preds[(h, t)].append(_prediction(plugin.relations(features, size, scale, found, t)))
             if args.limit:
                 subset = dict(coco, images=images, annotations=[a for i in images for a in (anns[k] for k in i["annotation_ids"])])
                 ann_file = args.out / f".{split_dir.name}_subset.json"

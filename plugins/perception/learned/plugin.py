@@ -139,9 +139,11 @@ class LearnedPerception(PerceptionPlugin):
         return features, tuple(sizes[0]), scales[0], found[0]
 
     @torch.no_grad()
-    def relations(self, features: dict, size: tuple[int, int], scale: tuple[float, float], found: dict) -> SceneGraph:
-        """The SceneGraph of one detector pass: kept detections, the head's pair probabilities, the SRT."""
-        keep = found["scores"] >= self.score_threshold
+    def relations(self, features: dict, size: tuple[int, int], scale: tuple[float, float], found: dict,
+                  score_threshold: float | None = None) -> SceneGraph:
+        """The SceneGraph of one detector pass: kept detections (from ``score_threshold``, default the
+        plugin's), the head's pair probabilities, the SRT."""
+        keep = found["scores"] >= (self.score_threshold if score_threshold is None else score_threshold)
         boxes, labels, scores = found["boxes"][keep], found["labels"][keep], found["scores"][keep]
         # one object, one label: torchvision keeps per-class boxes, a second class on the same box is dropped
         keep = nms(boxes, scores, 0.7)
