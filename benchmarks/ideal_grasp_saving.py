@@ -23,7 +23,8 @@ import numpy as np
 
 from plugins.planners.hsrn_pomdp import HsrnPomdpPlanner
 from plugins.planners.traversal import TraversalPlanner
-from plugins.robots.sapien_ur5e.episode_evaluation import _percent_saved, ideal_grasps, table3_scenes
+from plugins.robots.sapien_ur5e import CAPABILITIES_FILE as UR5E_CAPABILITIES
+from experiments.episode_table import _percent_saved, ideal_grasps, table3_scenes
 from plugins.robots.sapien_ur5e.robot_plugin import SapienUR5eRobot
 from plugins.robots.sapien_ur5e.scene_sampler import SCENE_SETS
 
@@ -40,7 +41,7 @@ def main() -> int:
     args = parser.parse_args()
     if args.scenes < 1:
         parser.error("--scenes must be at least 1")
-    planners = {"traversal": TraversalPlanner(), "hsrn_pomdp": HsrnPomdpPlanner()}
+    planners = {"traversal": TraversalPlanner(), "hsrn_pomdp": HsrnPomdpPlanner(success_rates_file=str(UR5E_CAPABILITIES))}
     robot = SapienUR5eRobot(objects="3-6", seed=args.seed, scene_set=args.scene_set)
     rows, started = [], time.monotonic()
     try:

@@ -24,9 +24,10 @@ import numpy as np
 
 from plugins.planners.hsrn_greedy import HsrnGreedyPlanner
 from plugins.planners.hsrn_pomdp import HsrnPomdpPlanner
-from plugins.planners.noise import NOISE_LEVELS, observe
-from plugins.planners.scene_generator import generate_scene
+from plugins.perception.noise import NOISE_LEVELS, observe
+from experiments.scene_generator import generate_scene
 from plugins.planners.traversal import TraversalPlanner
+from plugins.robots.sapien_ur5e import CAPABILITIES_FILE as UR5E_CAPABILITIES
 
 SIZES = (3, 6, 12, 20, 30)
 
@@ -38,9 +39,9 @@ def main() -> int:
     parser.add_argument("--sizes", default=",".join(map(str, SIZES)), help="object counts (default 3,6,12,20,30)")
     args = parser.parse_args()
     sizes = [int(n) for n in args.sizes.split(",") if n.strip()]
-    sampled = HsrnPomdpPlanner(samples=64)
+    sampled = HsrnPomdpPlanner(samples=64, success_rates_file=str(UR5E_CAPABILITIES))
     sampled.NAME = "pomdp+64smp"  # the sampled-SRT choice (off by default), for its latency
-    planners = [TraversalPlanner(), HsrnGreedyPlanner(), HsrnPomdpPlanner(), sampled]
+    planners = [TraversalPlanner(), HsrnGreedyPlanner(), HsrnPomdpPlanner(success_rates_file=str(UR5E_CAPABILITIES)), sampled]
     print(f"{'objects':>7} {'planner':>12} {'task':>4} {'p50 ms':>8} {'p95 ms':>8} {'peak KiB':>9}")
     for n in sizes:
         cases = []

@@ -17,16 +17,8 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from .messages import MessageError
-from .plugins import KINDS, PluginError, available_commands, available_plugins, parse_plugin_spec
-
-DEFAULT_PLUGINS = {"perception": "oracle", "planner": "hsrn_pomdp", "robot": "sapien_ur5e"}
-EXIT_USAGE = 2
-EXIT_FAILURE = 1
-
-
-class UserError(Exception):
-    """An error caused by the user's input; printed as one line."""
-
+from .options import EXIT_FAILURE, EXIT_USAGE, UserError, parse_option_values
+from .plugins import DEFAULT_PLUGINS, KINDS, PluginError, available_commands, available_plugins, parse_plugin_spec
 
 def _fail(message: str, code: int = EXIT_USAGE) -> int:
     first_line = " ".join(str(message).split("\n")[0].split())
@@ -35,20 +27,6 @@ def _fail(message: str, code: int = EXIT_USAGE) -> int:
         if extra.strip():
             print(f"  {extra}", file=sys.stderr)
     return code
-
-
-def parse_option_values(pairs: Sequence[str] | None) -> dict[str, Any]:
-    """``["noise=moderate", "seed=3"]`` -> ``{"noise": "moderate", "seed": 3}`` (JSON values where they parse)."""
-    options: dict[str, Any] = {}
-    for pair in pairs or ():
-        key, sep, raw = pair.partition("=")
-        if not sep or not key:
-            raise UserError(f"option {pair!r} is not of the form key=value")
-        try:
-            options[key] = json.loads(raw)
-        except json.JSONDecodeError:
-            options[key] = raw
-    return options
 
 
 # --------------------------------------------------------------------------- plan

@@ -31,7 +31,7 @@ from .bus.node import NodeServer
 from .bus.rpc import DEFAULT_MAX_REQUEST_BYTES, CallResult, Client, PendingCall
 from .bus.session import bus_options_from_args, build_config, open_embedded_session, open_session_from_args
 from .messages import MessageError
-from .plugins import KINDS, VERBS, PeerCalls, Plugin, PluginError, load_plugin, plugin_node_name
+from .plugins import DEFAULT_PLUGINS, KINDS, VERBS, PeerCalls, Plugin, PluginError, load_plugin, plugin_node_name, with_robot_capabilities
 
 NODE_WAIT_S = 30.0
 
@@ -235,7 +235,8 @@ class PluginSet:
         """
         remote = set(remote)
         instances = dict(instances or {})
-        options = options or {}
+        # a planner that models the robot reads the robot's own capability file
+        options = with_robot_capabilities(names, options or {}, skip=[*remote, *instances])
         namespace = getattr(bus_args, "namespace", DEFAULT_NAMESPACE) if bus_args else DEFAULT_NAMESPACE
         prefix = getattr(bus_args, "prefix", DEFAULT_PREFIX) if bus_args else DEFAULT_PREFIX
         lease = getattr(bus_args, "lease", None) if bus_args is not None else None
@@ -330,6 +331,4 @@ def serve_forever(kind: str, name: str, options: Mapping[str, Any], args: argpar
 
 
 def _default_peer(kind: str, own_kind: str, own_name: str) -> str:
-    from .cli import DEFAULT_PLUGINS
-
     return own_name if kind == own_kind else DEFAULT_PLUGINS[kind]

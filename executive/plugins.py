@@ -28,6 +28,7 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any, Callable, ClassVar, Mapping, Sequence
 
+from .vocabulary import PLUGIN_KINDS
 from .messages import (
     GraspAction,
     GraspResult,
@@ -42,7 +43,9 @@ from .messages import (
 
 PLUGIN_GROUP = "executive.plugins"
 COMMAND_GROUP = "executive.commands"
-KINDS = ("perception", "planner", "robot")
+KINDS = PLUGIN_KINDS
+# the plugins `executive run` uses unless told otherwise
+DEFAULT_PLUGINS = {"perception": "oracle", "planner": "hsrn_pomdp", "robot": "sapien_ur5e"}
 
 
 class PluginError(RuntimeError):
@@ -99,6 +102,9 @@ class PerceptionPlugin(Plugin):
 
 class PlannerPlugin(Plugin):
     KIND = "planner"
+    # The option through which this planner reads a robot's capability file (None: it models no
+    # robot).  `executive run` sets it to the robot's CAPABILITIES_FILE unless the user set it.
+    CAPABILITIES_OPTION: ClassVar[str | None] = None
 
     @abstractmethod
     def plan(self, scene: SceneGraph, targets: Sequence[int]) -> Plan:
@@ -114,6 +120,9 @@ class PlannerPlugin(Plugin):
 
 class RobotPlugin(Plugin):
     KIND = "robot"
+    # The robot's measured capability file (per-category grasp, carry and drag rates), which
+    # planners that model the robot read; written by the robot's calibration.  None: unmeasured.
+    CAPABILITIES_FILE: ClassVar[Path | None] = None
 
     @abstractmethod
     def reset(self, spec: SceneSpec) -> None:
@@ -267,6 +276,29 @@ def load_plugin(kind: str, name: str, **options: Any) -> Plugin:
         raise PluginError(f"bad options for {kind} plugin {name!r}: {exc}") from exc
     plugin.NAME = plugin.NAME or plugin_node_name(name)
     return plugin
+
+
+def with_robot_capabilities(names: Mapping[str, str], options: Mapping[str, Mapping[str, Any]],
+                            skip: Sequence[str] = ()) -> dict[str, dict[str, Any]]:
+    """``options`` with the planner's capability option set to the robot's capability file.
+
+    Only where the planner takes one (:attr:`PlannerPlugin.CAPABILITIES_OPTION`), the user set
+    none, and the robot's class, importable here, declares one; ``skip``: kinds not built here.
+    """
+    out = {kind: dict(values) for kind, values in options.items()}
+    if "planner" in skip or "planner" not in names or "robot" not in names:
+        return out
+    planner = plugin_class("planner", names["planner"])
+    option = getattr(planner, "CAPABILITIES_OPTION", None)
+    if option is None or option in out.get("planner", {}):
+        return out
+    try:
+        robot = plugin_class("robot", names["robot"])
+    except PluginError:  # a remote robot need not be installed here
+        return out
+    if getattr(robot, "CAPABILITIES_FILE", None) is not None:
+        out.setdefault("planner", {})[option] = str(robot.CAPABILITIES_FILE)
+    return out
 
 
 def parse_plugin_spec(spec: str) -> tuple[str, str]:

@@ -20,6 +20,7 @@ from typing import Any, Mapping
 from py_trees.common import Status
 
 from .nodes import EXECUTIVE_NODES
+from .options import UserError, parse_option_values
 from .plugins import KINDS, PluginError
 from .tree import NodeRegistry, TreeValidationError, default_registry, load_tree, validate_tree
 
@@ -45,8 +46,6 @@ def validate_tree_file(path: str | Path, registry: NodeRegistry | None = None, i
 
 
 def _blackboard_inputs(args: argparse.Namespace) -> dict[str, Any]:
-    from .cli import UserError, parse_option_values
-
     inputs: dict[str, Any] = {"seed": args.seed, "max_grasps": args.max_grasps}
     if args.targets is not None:
         inputs["targets"] = args.targets
@@ -58,8 +57,6 @@ def _blackboard_inputs(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def _plugin_options(args: argparse.Namespace) -> dict[str, dict[str, Any]]:
-    from .cli import UserError, parse_option_values
-
     per_kind: dict[str, dict[str, Any]] = {k: {} for k in KINDS}
     for key, value in parse_option_values(args.option).items():
         kind, sep, name = key.partition(".")

@@ -4,7 +4,7 @@ The paper's Table II pairs each planner with the perception it was made for: VMR
 traversal planner, HSRN with hsrn_greedy and with hsrn_pomdp. Here each planner plans from the real
 predictions of a learned head on a test split (the (true, observed) pairs that
 ``executive eval perception --pairs`` writes) and is judged against the true scene by the reference
-principle (:mod:`plugins.planners.evaluation`). Two protocols: one observation per task (the chain
+principle (:mod:`experiments.planner_table`). Two protocols: one observation per task (the chain
 planned from the image is executed as planned), and the paper's closed loop, where the planner looks
 again after every grasp: the scene's next view, without the objects already removed (when the views
 number the true objects alike; otherwise the first view again). The oracle rows (the planner given
@@ -138,11 +138,11 @@ class EvalSystemsCommand(Command):
         parser.add_argument("--seed", type=int, default=0, help="seed of the tasks drawn per image (default 0)")
         parser.add_argument("--recall", type=Path, default=None,
                             help="category_recall.json for hsrn_pomdp (default: the one beside the pairs)")
-        parser.add_argument("--success-rates", type=Path, default=None, help="grasp_success_rates.json for hsrn_pomdp")
+        parser.add_argument("--success-rates", type=Path, default=None, help="capability file for hsrn_pomdp (default: the simulated UR5e's)")
 
     def run(self, args: argparse.Namespace) -> int:
         from executive.messages import MessageError
-        from plugins.planners.evaluation import evaluate, load_pairs
+        from experiments.planner_table import evaluate, load_pairs
 
         files = sorted(args.pairs.glob("pairs_*_*.json")) if args.pairs.is_dir() else []
         if not files:

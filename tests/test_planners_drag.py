@@ -8,6 +8,7 @@ import pytest
 from executive.messages import MessageError, Relation, SceneGraph, SceneObject
 from plugins.planners.capabilities import Capabilities
 from plugins.planners.hsrn_pomdp import HsrnPomdpPlanner
+from plugins.robots.sapien_ur5e import CAPABILITIES_FILE as UR5E_CAPABILITIES
 
 
 def _rates(tmp_path, drag_bowl: float, drag_fruit: float = 0.0, spoon_alone: float = 0.9):
@@ -107,9 +108,9 @@ def test_the_top_bowl_of_a_three_bowl_nest_drags_the_target_at_the_bottom_throug
 
 
 def test_with_the_measured_robot_a_three_bowl_nest_is_brought_whole_for_its_bottom_bowl():
-    # the packaged capability file: a bowl in a bowl lifts the one under it 9 times in 10; taking
+    # the robot's capability file: a bowl in a bowl lifts the one under it 9 times in 10; taking
     # the middle bowl off (the top one in it) would lose the target, which costs more than two
     # non-targets delivered with it
-    planner = HsrnPomdpPlanner()
+    planner = HsrnPomdpPlanner(success_rates_file=UR5E_CAPABILITIES)
     assert planner.capabilities.drag("bowl", "bowl") > 0.5
     assert _steps(planner.plan(_three_nest(), [0])) == [(0, "target", (1, 2))]

@@ -7,10 +7,11 @@ import numpy as np
 
 from executive.messages import SceneGraph
 from executive.plugins import Command
-from plugins.planners.evaluation import EvalPlannersCommand, load_pairs, run_evaluation, tasks_for_scene
-from plugins.planners.noise import NOISE_LEVELS, corruption_rates, observe
+from experiments.planner_table import EvalPlannersCommand, load_pairs, run_evaluation, tasks_for_scene
+from experiments.noise_calibration import corruption_rates
+from plugins.perception.noise import NOISE_LEVELS, observe
 from plugins.planners.principle import StackingRelationTree
-from plugins.planners.scene_generator import CATEGORIES, generate_scenes
+from experiments.scene_generator import CATEGORIES, generate_scenes
 
 
 def test_generated_scenes_are_valid_dining_tables():
@@ -103,7 +104,7 @@ def test_command_parses_and_runs(tmp_path, capsys):
 
 
 def test_moderate_and_heavy_noise_match_the_paper_on_the_calibration_set():
-    from plugins.planners.noise import PAPER_HSRN_TC_AR_W, PAPER_TABLE_I, greedy_tc_rationality, measured_metrics
+    from experiments.noise_calibration import PAPER_HSRN_TC_AR_W, PAPER_TABLE_I, greedy_tc_rationality, measured_metrics
 
     tolerance = 1.5  # points, the calibration criterion in noise.py
     for name, row in (("moderate", "HSRN"), ("moderate_table1", "HSRN"), ("heavy", "VMRN")):
@@ -125,7 +126,7 @@ def test_moderate_and_heavy_noise_match_the_paper_on_the_calibration_set():
 
 def test_perception_metrics_count_none_pairs_and_unmatched_boxes():
     from executive.messages import Relation, SceneObject
-    from plugins.planners.noise import perception_metrics
+    from experiments.noise_calibration import perception_metrics
 
     truth = SceneGraph(objects=(SceneObject(0, "plate", 1.0, (0, 0, 100, 100)), SceneObject(1, "bowl", 1.0, (20, 20, 80, 80)),
                                 SceneObject(2, "apple", 1.0, (300, 300, 320, 320))),
@@ -140,7 +141,7 @@ def test_perception_metrics_count_none_pairs_and_unmatched_boxes():
 
 
 def test_independent_levels_reproduce_the_former_observations():
-    from plugins.planners.noise import NoiseLevel
+    from plugins.perception.noise import NoiseLevel
 
     former = NoiseLevel("moderate", sep_direction=4.6, sep_relation=2.2, sep_kind=2.0, missed_detection=0.02)
     scene = generate_scenes(1, seed=4, min_objects=8, max_objects=12)[0]

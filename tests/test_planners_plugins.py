@@ -9,10 +9,10 @@ from hypothesis import given, settings, strategies as st
 
 from executive.messages import MessageError, Plan, SceneGraph
 from executive.plugins import PlannerPlugin
-from plugins.planners.evaluation import tasks_for_scene
+from experiments.planner_table import tasks_for_scene
 from plugins.planners.hsrn_greedy import HsrnGreedyPlanner
 from plugins.planners.hsrn_pomdp import HsrnPomdpPlanner
-from plugins.planners.noise import NOISE_LEVELS, observe
+from plugins.perception.noise import NOISE_LEVELS, observe
 from plugins.planners.principle import (
     StackingRelationTree,
     action_object_set,
@@ -20,12 +20,13 @@ from plugins.planners.principle import (
     reference_chain,
     whole_chain_rational,
 )
-from plugins.planners.scene_generator import generate_scene, generate_scenes
+from experiments.scene_generator import generate_scene, generate_scenes
 from plugins.planners.traversal import TraversalPlanner
+from plugins.robots.sapien_ur5e import CAPABILITIES_FILE as UR5E_CAPABILITIES
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "plugins" / "planners" / "examples"
 SCENES = generate_scenes(60, seed=11)
-PLANNERS = (TraversalPlanner(), HsrnGreedyPlanner(), HsrnPomdpPlanner(), HsrnPomdpPlanner(ideal_robot=True))
+PLANNERS = (TraversalPlanner(), HsrnGreedyPlanner(), HsrnPomdpPlanner(success_rates_file=UR5E_CAPABILITIES), HsrnPomdpPlanner(ideal_robot=True))
 
 
 def all_tasks(scenes):
@@ -60,7 +61,7 @@ def test_pomdp_with_an_ideal_robot_equals_the_principle_on_certain_scenes():
 
 
 def test_pomdp_deviations_on_certain_scenes_come_only_from_the_measured_capabilities():
-    pomdp = HsrnPomdpPlanner()
+    pomdp = HsrnPomdpPlanner(success_rates_file=UR5E_CAPABILITIES)
     caps = pomdp.capabilities
     deviations, kinds = 0, set()
     for scene, targets in all_tasks(SCENES):
@@ -101,9 +102,9 @@ def test_traversal_grasps_one_object_at_a_time_and_greedy_ignores_target_groupin
     assert [s.object for s in trav.chain] == [2, 1, 0] and all(not s.carries for s in trav.chain)
     greedy = HsrnGreedyPlanner().plan(scene, [0, 2])
     assert [(s.object, s.carries) for s in greedy.chain] == [(0, (1, 2))]  # non-target bowl goes to the target area
-    pomdp = HsrnPomdpPlanner().plan(scene, [0, 2])
+    pomdp = HsrnPomdpPlanner(success_rates_file=UR5E_CAPABILITIES).plan(scene, [0, 2])
     assert [(s.object, s.destination) for s in pomdp.chain] == [(2, "target"), (1, "non_target"), (0, "target")]
-    assert HsrnPomdpPlanner().plan(scene, [1, 2]).chain[0].carries == (2,)
+    assert HsrnPomdpPlanner(success_rates_file=UR5E_CAPABILITIES).plan(scene, [1, 2]).chain[0].carries == (2,)
 
 
 def test_hedging_beats_greedy_when_the_stable_edge_is_doubtful():
@@ -118,7 +119,7 @@ def test_hedging_beats_greedy_when_the_stable_edge_is_doubtful():
     })
     srt = StackingRelationTree.from_scene(truth)
     greedy = HsrnGreedyPlanner().plan(observed, [0, 1])
-    pomdp = HsrnPomdpPlanner().plan(observed, [0, 1])
+    pomdp = HsrnPomdpPlanner(success_rates_file=UR5E_CAPABILITIES).plan(observed, [0, 1])
     assert not whole_chain_rational(srt, [0, 1], greedy.chain)
     assert not check_chain(srt, greedy.chain, [0, 1]).valid  # lifting the bowl would drop the spoon
     assert whole_chain_rational(srt, [0, 1], pomdp.chain)
@@ -128,7 +129,7 @@ def test_hedging_beats_greedy_when_the_stable_edge_is_doubtful():
 def test_hedging_pays_off_on_average_under_moderate_noise():
     scenes = generate_scenes(40, seed=3)
     wins = {"hsrn_greedy": 0, "hsrn_pomdp": 0}
-    planners = {"hsrn_greedy": HsrnGreedyPlanner(), "hsrn_pomdp": HsrnPomdpPlanner()}
+    planners = {"hsrn_greedy": HsrnGreedyPlanner(), "hsrn_pomdp": HsrnPomdpPlanner(success_rates_file=UR5E_CAPABILITIES)}
     for k, scene in enumerate(scenes):
         observed = observe(scene, NOISE_LEVELS["moderate"], np.random.default_rng([3, k]))
         srt = StackingRelationTree.from_scene(scene)
@@ -174,9 +175,13 @@ def test_bad_targets_raise_clear_errors(planner):
 
 
 def test_pomdp_options_and_capability_files(tmp_path):
-    rates = json.loads((EXAMPLES.parent / "grasp_success_rates.json").read_text())
-    # the packaged rates are measured in simulation (executive calibrate grasps --install), every
-    # grasp rate with its trials; the recalls stay provisional until perception is trained
+    # the planners' packaged default is a provisional stand-in; the robot's own file is measured in
+    # simulation (executive calibrate grasps --install), every grasp rate with its trials; the
+    # recalls stay provisional until perception measures them
+    default = json.loads((EXAMPLES.parent / "grasp_success_rates.json").read_text())
+    assert default["provisional"] is True and default["categories"] == {}
+    assert HsrnPomdpPlanner().capabilities.provisional
+    rates = json.loads(Path(UR5E_CAPABILITIES).read_text())
     assert rates["provisional"] is False
     assert all(entry["trials"] > 0 for entry in rates["categories"].values())
     assert json.loads((EXAMPLES.parent / "category_recall.json").read_text())["provisional"] is True
@@ -222,7 +227,7 @@ def test_pomdp_charges_a_fall_only_when_the_child_lies_on_its_carrier():
     # Fault fixed: the accident term was charged on 1 - P(stays), so a spoon that is most likely
     # not on the cup at all (P(none) = 0.56) counted as a likely fall and was grasped apart.
     # Lifting the cup then disturbs nothing; trying to carry costs no extra grasp in expectation.
-    planner = HsrnPomdpPlanner()
+    planner = HsrnPomdpPlanner(success_rates_file=UR5E_CAPABILITIES)
     unrelated = planner.decide(_cup_spoon(0.4, 4), [0, 1, 2])
     assert unrelated.carried == {1: 0}
     assert unrelated.chain[0].object == 0 and unrelated.chain[0].carries == (1,)

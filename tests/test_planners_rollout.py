@@ -3,14 +3,15 @@
 import numpy as np
 
 from executive.messages import GraspStep, Plan, SceneGraph
-from plugins.planners.evaluation import tasks_for_scene
+from experiments.planner_table import tasks_for_scene
 from plugins.planners.hsrn_greedy import HsrnGreedyPlanner
 from plugins.planners.hsrn_pomdp import HsrnPomdpPlanner
-from plugins.planners.noise import NOISE_LEVELS
+from plugins.perception.noise import NOISE_LEVELS
 from plugins.planners.principle import StackingRelationTree, whole_chain_rational
-from plugins.planners.rollout import closed_loop, restrict
-from plugins.planners.scene_generator import generate_scenes
+from experiments.rollout import closed_loop, restrict
+from experiments.scene_generator import generate_scenes
 from plugins.planners.traversal import TraversalPlanner
+from plugins.robots.sapien_ur5e import CAPABILITIES_FILE as UR5E_CAPABILITIES
 
 
 def scene(objects, relations):
@@ -45,7 +46,7 @@ BOWL = scene([(0, "bowl"), (1, "spoon"), (2, "knife")], [(0, 1, "stable"), (0, 2
 
 
 def test_without_noise_the_executed_chain_is_the_planned_chain():
-    planners = [TraversalPlanner(), HsrnGreedyPlanner(), HsrnPomdpPlanner()]
+    planners = [TraversalPlanner(), HsrnGreedyPlanner(), HsrnPomdpPlanner(success_rates_file=UR5E_CAPABILITIES)]
     for k, truth in enumerate(generate_scenes(25, seed=11)):
         srt = StackingRelationTree.from_scene(truth)
         for task in tasks_for_scene(truth, np.random.default_rng(k)):
@@ -98,8 +99,8 @@ def test_a_target_out_of_sight_is_looked_for_again_a_bounded_number_of_times():
 
 def test_closed_loop_recovers_what_one_shot_planning_loses_under_noise():
     # the same observations: re-deciding after each grasp never does worse on average
-    planner = HsrnPomdpPlanner()
-    from plugins.planners.noise import observe
+    planner = HsrnPomdpPlanner(success_rates_file=UR5E_CAPABILITIES)
+    from plugins.perception.noise import observe
 
     one_shot = closed = 0
     for k, truth in enumerate(generate_scenes(40, seed=5)):

@@ -150,7 +150,7 @@ def test_a_far_grasp_leans_away_from_the_robot_without_going_deeper():
 
 def test_calibration_file_has_measured_carry_rates_and_no_hand_chosen_value(tmp_path):
     from plugins.planners.capabilities import Capabilities
-    from plugins.robots.sapien_ur5e.calibration import CARRY_SETUPS, carry_plan, write_rates_file
+    from experiments.grasp_calibration import CARRY_SETUPS, carry_plan, write_rates_file
 
     grasps = {"plate": {"trials": 20, "successes": 15}, "apple": {"trials": 20, "successes": 20}}
     fruit = {"trials": 5, "lifts": 4, "stays": 0, "outcomes": {}, "children": ["apple", "pear"]}
@@ -169,7 +169,8 @@ def test_calibration_file_has_measured_carry_rates_and_no_hand_chosen_value(tmp_
     assert capabilities.carry("plate", "bowl") == 1.0 and capabilities.carry("plate", "apple") == 0.125
     assert capabilities.carry("plate", "mug") == 0.5 and capabilities.carry("apple") == 0.5
     assert capabilities.grasp("plate") == 0.75
-    from plugins.robots.sapien_ur5e import calibration, tableware
+    from experiments import grasp_calibration as calibration
+    from plugins.robots.sapien_ur5e import tableware
 
     assert calibration.CUTLERY == tableware.CUTLERY and set(calibration.FRUIT) <= set(tableware.FRUIT)
     for (supporter, kind), (_, children) in CARRY_SETUPS.items():
@@ -290,7 +291,7 @@ def test_closed_loop_single_target_with_a_failed_first_grasp(robot):
     from executive.hosting import PluginSet
     from executive.runner import executive_registry
     from executive.tree import load_tree
-    from plugins.robots.sapien_ur5e.episode_evaluation import TREES_DIR
+    from experiments.episode_table import TREES_DIR
 
     seed, target = None, None
     for candidate in range(20):
@@ -320,7 +321,7 @@ def test_closed_loop_single_target_with_a_failed_first_grasp(robot):
 def test_calibration_refuses_negative_trial_counts(tmp_path, capsys):
     import argparse
 
-    from plugins.robots.sapien_ur5e.calibration import CalibrateGrasps
+    from experiments.grasp_calibration import CalibrateGrasps
 
     command = CalibrateGrasps()
     parser = argparse.ArgumentParser()
@@ -334,7 +335,7 @@ def test_calibration_writes_a_capability_file_the_planners_read(tmp_path):
     import argparse
 
     from plugins.planners.capabilities import Capabilities
-    from plugins.robots.sapien_ur5e.calibration import CalibrateGrasps
+    from experiments.grasp_calibration import CalibrateGrasps
 
     command = CalibrateGrasps()
     parser = argparse.ArgumentParser()
@@ -359,7 +360,7 @@ def test_episode_evaluation_on_one_scene(tmp_path):
     import argparse
     import json
 
-    from plugins.robots.sapien_ur5e.episode_evaluation import EvalEpisodes
+    from experiments.episode_table import EvalEpisodes
 
     command = EvalEpisodes()
     parser = argparse.ArgumentParser()
@@ -401,7 +402,7 @@ def test_step_record_uses_the_perceived_scene_and_chain_the_executive_leaves(tmp
 
 
 def test_paired_time_saving_compares_only_tasks_both_planners_completed():
-    from plugins.robots.sapien_ur5e.episode_evaluation import _paired_saving
+    from experiments.episode_table import _paired_saving
 
     def ep(planner, seed, success, sim_s):
         return {"task": "ST", "planner": planner, "seed": seed, "success": success, "sim_s": sim_s}
@@ -442,7 +443,8 @@ def test_carry_calibration_counts_only_lifts_of_the_supporter_itself(monkeypatch
     # a plate stack: the pads held the top plate's wall and lifted it alone, and the robot
     # reported success; that is no carry of the stack (it was counted as one, 7/7)
     from executive.messages import Relation, SceneObject
-    from plugins.robots.sapien_ur5e import calibration, robot_plugin
+    from experiments import grasp_calibration as calibration
+    from plugins.robots.sapien_ur5e import robot_plugin
 
     class StackRobot(_StackSetupRobot):
         made: list = []
@@ -465,7 +467,7 @@ def test_carry_calibration_counts_only_lifts_of_the_supporter_itself(monkeypatch
 
 def test_a_calibration_where_no_carry_kept_its_child_still_writes_valid_rates(tmp_path):
     from plugins.planners.capabilities import Capabilities
-    from plugins.robots.sapien_ur5e.calibration import write_rates_file
+    from experiments.grasp_calibration import write_rates_file
 
     results = {"saucer": {"trials": 2, "successes": 0, "durations_s": [], "failures": {}}}
     carry = {"saucer": {"trials": 2, "lifts": 2, "stays": 0, "outcomes": {},
@@ -476,7 +478,7 @@ def test_a_calibration_where_no_carry_kept_its_child_still_writes_valid_rates(tm
 
 
 def test_a_success_that_put_a_non_target_with_the_targets_is_not_clean():
-    from plugins.robots.sapien_ur5e.episode_evaluation import _summarise
+    from experiments.episode_table import _summarise
 
     def ep(success, misplaced):
         return {"task": "MT", "planner": "traversal", "seed": 0, "success": success, "grasps": 3, "sim_s": 20.0,
@@ -487,7 +489,7 @@ def test_a_success_that_put_a_non_target_with_the_targets_is_not_clean():
 
 
 def test_failed_episodes_are_listed_with_their_cause():
-    from plugins.robots.sapien_ur5e.episode_evaluation import failure_cause
+    from experiments.episode_table import failure_cause
 
     budget = {"seed": 3, "task": "ST", "planner": "hsrn_pomdp", "grasps": 15, "status": "FAILURE", "placements": {},
               "objects": {"3": "obj03_saucer"},
@@ -508,7 +510,8 @@ def test_child_alone_calibration_counts_held_grasps_and_supporters_lifted_along(
     # the third fails to hold
     from executive.messages import Relation, SceneObject
     from plugins.planners.capabilities import Capabilities
-    from plugins.robots.sapien_ur5e import calibration, robot_plugin
+    from experiments import grasp_calibration as calibration
+    from plugins.robots.sapien_ur5e import robot_plugin
 
     class NestRobot(_StackSetupRobot):
         made: list = []
@@ -537,7 +540,7 @@ def test_child_alone_calibration_counts_held_grasps_and_supporters_lifted_along(
 def test_ideal_grasps_count_what_the_plans_alone_need():
     from executive.messages import Relation, SceneObject
     from executive.plugins import load_plugin
-    from plugins.robots.sapien_ur5e.episode_evaluation import ideal_grasps
+    from experiments.episode_table import ideal_grasps
 
     # a plate, a bowl resting stably on it, an apple in the bowl
     truth = SceneGraph(objects=(SceneObject(0, "plate", 1.0, None), SceneObject(1, "bowl", 1.0, None),

@@ -15,9 +15,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from ..vocabulary import PLUGIN_KINDS
+
 DEFAULT_PREFIX = "tabletop"
 DEFAULT_NAMESPACE = "default"
-KINDS = ("perception", "planner", "robot")
+KINDS = PLUGIN_KINDS
 ALIVE_CHUNK = "@alive"
 
 # Characters with a meaning in zenoh key expressions or selectors: '/' separates chunks, '*' and '$*'

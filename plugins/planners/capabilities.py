@@ -1,8 +1,10 @@
 """The robot's capability model: per-category grasp success, carry retention and recall.
 
-Read from ``grasp_success_rates.json`` and ``category_recall.json`` (packaged beside this
-module; a planner option points elsewhere).  Both files may say ``"provisional": true``: the
-values are then hand-chosen stand-ins until the robot and perception issues measure them.
+Read from a robot's capability file (its ``CAPABILITIES_FILE``, which ``executive run`` passes
+as the planner's ``success_rates_file`` option) and ``category_recall.json``.  The packaged
+``grasp_success_rates.json`` beside this module is only the default for a robot that measured
+nothing: every grasp and carry 0.9, marked provisional.  A file that says ``"provisional": true``
+holds hand-chosen stand-ins, not measurements; reports say so.
 
 Carry retention may depend on what is carried (an apple rolls off a lifted plate, a bowl may
 not): a category entry's ``carry_by_child`` (``{child category: rate}``) refines its ``carry``,
@@ -15,9 +17,9 @@ cannot be lifted without the outer one (``drag``: the share of those grasps that
 supporter too).  A pair the file does not list uses the child's own grasp rate and is not
 dragged.
 
-Categories the file does not list fall back on their *kind* (fruit, cutlery: the scene
-generator's groups): the grasp rate is the mean measured rate of the listed categories of that
-kind, and a child's carry rate is the one measured for its kind on that carrier.  The simulated
+Categories the file does not list fall back on their *kind* (fruit, cutlery, as
+:data:`executive.vocabulary.CATEGORY_KINDS` says): the grasp rate is the mean measured rate of
+the listed categories of that kind, and a child's carry rate is the one measured for its kind on that carrier.  The simulated
 world has no peach, plum or chopsticks, so the calibration cannot measure them; a peach on a
 plate falls off like the apple does, not at the plate's pooled rate over all children.
 """
@@ -32,7 +34,7 @@ from typing import Any, Mapping
 
 from executive.messages import MessageError
 
-from .scene_generator import CUTLERY, FRUIT
+from executive.vocabulary import CATEGORY_KINDS
 
 PACKAGE_DIR = Path(__file__).resolve().parent
 DEFAULT_SUCCESS_RATES = PACKAGE_DIR / "grasp_success_rates.json"
@@ -40,7 +42,8 @@ DEFAULT_RECALL = PACKAGE_DIR / "category_recall.json"
 
 __all__ = ["Capabilities", "DEFAULT_SUCCESS_RATES", "DEFAULT_RECALL", "kind_of"]
 
-_KINDS = {**{c: "fruit" for c in FRUIT}, **{c: "cutlery" for c in CUTLERY}}
+# the kinds whose members share measured rates (a peach rolls like the apple measured)
+_KINDS = {c: k for c, k in CATEGORY_KINDS.items() if k in ("fruit", "cutlery")}
 
 
 def kind_of(category: str) -> str | None:

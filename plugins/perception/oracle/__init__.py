@@ -2,10 +2,11 @@
 
 PRIVILEGED: this plugin does not look at the image.  It asks the robot plugin's ground-truth
 channel (``robot/ground_truth``) for the true objects, boxes and stacking relations of the scene
-as the camera currently sees it, then passes them through the same noise model the planner
-evaluation uses (``plugins.planners.noise``: flipped stable/weak, missed and phantom relations,
-missed detections, calibrated pair probabilities).  It stands in for the learned VMRN / HSRN
-plugins until they are trained, and every report that uses it must say so.
+as the camera currently sees it, then passes them through perception's noise model
+(:mod:`plugins.perception.noise`, which the planner evaluation uses too: flipped stable/weak,
+missed and phantom relations, missed detections, calibrated pair probabilities).  It is the
+privileged reference against the learned VMRN / HSRN plugins, and every report that uses it
+says so.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ import numpy as np
 
 from executive.messages import Observation, SceneGraph
 from executive.plugins import PeerCalls, PerceptionPlugin, PluginError
-from plugins.planners.noise import NOISE_LEVELS, observe
+from ..noise import NOISE_LEVELS, observe
 
 
 class OraclePerception(PerceptionPlugin):

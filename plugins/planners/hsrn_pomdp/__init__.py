@@ -34,7 +34,7 @@ Ours (the paper leaves these open):
   on its carrier at all (``P(carrier supports child) - P(stays)``); a child that is not on it
   is not disturbed and only needs its own grasp (fixed: it used to be charged on
   ``1 - P(stays)``, which counted "unrelated" mass as falls and made the planner grasp apart
-  what most likely is not on the carrier).  Diagnostics: ``python -m plugins.planners.diagnostics``.  This is what makes the planner grasp separately what may not be
+  what most likely is not on the carrier).  Diagnostics: ``python -m experiments.planner_diagnostics``.  This is what makes the planner grasp separately what may not be
   stably supported, and a spoon off a plate that does not keep its load (the paper's plate
   case, V-B/V-C); with an ideal robot on a certain scene it reduces to the principle.
 - Children the robot cannot take alone (ours).  The paper's grasp rates are per category, of an
@@ -175,6 +175,7 @@ class HsrnPomdpPlanner(SrtPlanner):
     """The paper's POMDP planner over the factored belief of a SceneGraph."""
 
     NAME = "hsrn_pomdp"
+    CAPABILITIES_OPTION = "success_rates_file"
 
     def __init__(
         self,

@@ -12,3 +12,9 @@ World parts (no robot needed):
 
 Submodules are imported on demand: importing this package loads no simulator.
 """
+
+from pathlib import Path
+
+# The robot's measured capabilities (grasp, carry, drag per category), written by `executive
+# calibrate grasps --install` and read by the planners that model this robot.
+CAPABILITIES_FILE = Path(__file__).resolve().parent / "grasp_success_rates.json"

@@ -35,6 +35,8 @@ import numpy as np
 from executive.messages import GraspAction, GraspResult, Observation, SceneGraph, SceneSpec
 from executive.plugins import PluginError, RobotPlugin
 
+from . import CAPABILITIES_FILE
+
 __all__ = ["SapienUR5eRobot", "parse_object_range"]
 
 OBSERVE_TOLERANCE = 0.02  # rad: the arm counts as at the observation pose within this
@@ -196,6 +198,8 @@ class SapienUR5eRobot(RobotPlugin):
     ``scene_set`` option overrides it), ``settle_time`` (s), ``min_visible_pixels`` (ground truth lists only objects
     the image shows with at least this many pixels), ``report_dir`` (per-step records).
     """
+
+    CAPABILITIES_FILE = CAPABILITIES_FILE
 
     def __init__(self, objects: Any = "3-6", image_width: int = 640, image_height: int = 480,
                  camera_noise: bool = True, seed: int = 0, clutter_probability: float = 0.0,

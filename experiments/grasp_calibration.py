@@ -35,7 +35,7 @@ earlier calibration's file.
 
 Writes ``grasp_success_rates.json`` in the planners' capability format with
 ``"provisional": false``, the number of trials and the seed (``--install`` also replaces the
-planners' packaged file), ``calibration.md`` and a bar plot ``grasp_success_rates.png``.
+robot's capability file, which ``executive run`` hands to the planner), ``calibration.md`` and a bar plot ``grasp_success_rates.png``.
 """
 
 from __future__ import annotations
@@ -73,7 +73,7 @@ def measure_grasps(categories, trials: int, seed: int, image_size=(640, 480), pr
     """Per category: trials, successes, durations and failure reasons."""
     from executive.messages import GraspAction, SceneSpec
 
-    from .robot_plugin import SapienUR5eRobot
+    from plugins.robots.sapien_ur5e.robot_plugin import SapienUR5eRobot
 
     robot = SapienUR5eRobot(objects=1, image_width=image_size[0], image_height=image_size[1], seed=seed)
     results: dict = {}
@@ -112,7 +112,7 @@ def carry_plan(supporter: str, kind: str, seed: int, x_range=(-0.15, 0.1), y_ran
     """The setup ``(supporter, kind)`` of :data:`CARRY_SETUPS` at a seeded place and heading."""
     import numpy as np
 
-    from .scene_sampler import pattern_plan
+    from plugins.robots.sapien_ur5e.scene_sampler import pattern_plan
 
     pattern, children = CARRY_SETUPS[(supporter, kind)]
     rng = np.random.default_rng(seed)
@@ -143,7 +143,7 @@ def measure_carry(setups, trials: int, seed: int, image_size=(640, 480), progres
     outcomes, and the same per kind of child (``kinds``: ``{kind: {..., "children": categories}}``)."""
     from executive.messages import GraspAction
 
-    from .robot_plugin import ONLY_LOAD_LIFTED, SapienUR5eRobot
+    from plugins.robots.sapien_ur5e.robot_plugin import ONLY_LOAD_LIFTED, SapienUR5eRobot
 
     robot = SapienUR5eRobot(objects=2, image_width=image_size[0], image_height=image_size[1], seed=seed)
     results: dict = {}
@@ -206,7 +206,7 @@ def measure_child_alone(setups, trials: int, seed: int, image_size=(640, 480), p
     """
     from executive.messages import GraspAction
 
-    from .robot_plugin import SapienUR5eRobot
+    from plugins.robots.sapien_ur5e.robot_plugin import SapienUR5eRobot
 
     robot = SapienUR5eRobot(objects=2, image_width=image_size[0], image_height=image_size[1], seed=seed)
     results: dict = {}
@@ -405,10 +405,11 @@ class CalibrateGrasps(Command):
                             help="measure the carry and drag rates only; the grasp rates come from this earlier "
                                  "calibration's file")
         parser.add_argument("--install", action="store_true",
-                            help="also replace the planners' packaged grasp_success_rates.json")
+                            help="also replace the robot's capability file (SapienUR5eRobot.CAPABILITIES_FILE), "
+                                 "which `executive run` hands to the planner")
 
     def run(self, args: argparse.Namespace) -> int:
-        from .tableware import CATEGORIES
+        from plugins.robots.sapien_ur5e.tableware import CATEGORIES
 
         categories = CATEGORIES if not args.categories else tuple(c.strip() for c in args.categories.split(",") if c.strip())
         unknown = [c for c in categories if c not in CATEGORIES]
@@ -459,9 +460,9 @@ class CalibrateGrasps(Command):
             "| category | successes | rate | mean sim s per successful grasp-and-place | failures |\n"
             "|---|---|---|---|---|\n" + "\n".join(rows) + "\n" + _carry_table(carry, data) + _alone_table(alone))
         if args.install:
-            from plugins.planners.capabilities import DEFAULT_SUCCESS_RATES
+            from plugins.robots.sapien_ur5e.robot_plugin import SapienUR5eRobot
 
-            Path(DEFAULT_SUCCESS_RATES).write_text((args.out / "grasp_success_rates.json").read_text())
+            SapienUR5eRobot.CAPABILITIES_FILE.write_text((args.out / "grasp_success_rates.json").read_text())
         print(json.dumps({"out": str(args.out), "wall_s": round(wall, 1),
                           "rates": {k: v["grasp"] for k, v in data["categories"].items()},
                           "carry": {k: v["carry"] for k, v in data["categories"].items() if "carry" in v}}))

@@ -42,11 +42,10 @@ import numpy as np
 
 from executive.messages import GraspStep, MessageError, SceneGraph
 from executive.plugins import Command
-
-from .hsrn_greedy import HsrnGreedyPlanner
-from .hsrn_pomdp import HsrnPomdpPlanner
-from .noise import NOISE_LEVELS, corruption_rates, observe
-from .principle import (
+from plugins.perception.noise import NOISE_LEVELS, observe
+from plugins.planners.hsrn_greedy import HsrnGreedyPlanner
+from plugins.planners.hsrn_pomdp import HsrnPomdpPlanner
+from plugins.planners.principle import (
     StackingRelationTree,
     action_object_set,
     chain_aos,
@@ -54,9 +53,12 @@ from .principle import (
     first_action_rational,
     whole_chain_rational,
 )
+from plugins.planners.traversal import TraversalPlanner
+from plugins.robots.sapien_ur5e import CAPABILITIES_FILE as UR5E_CAPABILITIES
+
+from .noise_calibration import corruption_rates
 from .rollout import closed_loop
 from .scene_generator import generate_scenes
-from .traversal import TraversalPlanner
 
 __all__ = ["Task", "tasks_for_scene", "evaluate", "run_evaluation", "markdown_report", "svg_plot", "load_pairs", "EvalPlannersCommand", "PAPER_TABLE_II"]
 
@@ -153,6 +155,7 @@ def evaluate(
     """Table II for each observation source: ``{level: [(true, observed), ...]}``; an entry
     ``(true, observed, make_observer)`` is run in the closed loop, its later looks from
     ``make_observer()`` (called once per task: ``(remaining true scene, rng) -> observation``)."""
+    success_rates_file = success_rates_file or str(UR5E_CAPABILITIES)  # the robot the tables are about
     planners = {
         "traversal": TraversalPlanner(),
         "hsrn_greedy": HsrnGreedyPlanner(),
@@ -407,7 +410,8 @@ class EvalPlannersCommand(Command):
         parser.add_argument("--min-objects", type=int, default=3)
         parser.add_argument("--max-objects", type=int, default=12)
         parser.add_argument("--pairs", help="JSON file or directory of (true, observed) SceneGraph pairs to evaluate as well")
-        parser.add_argument("--success-rates", help="grasp_success_rates.json for hsrn_pomdp (default: the packaged one)")
+        parser.add_argument("--success-rates", help="capability file for hsrn_pomdp (default: the simulated UR5e's, "
+                                                                  "plugins/robots/sapien_ur5e/grasp_success_rates.json)")
         parser.add_argument("--recall", help="category_recall.json for hsrn_pomdp (default: the packaged one)")
         parser.add_argument("--quiet", action="store_true", help="no progress display")
 
@@ -455,6 +459,7 @@ def run_evaluation(
         noise_info[name] = {"parameters": level.to_dict(), "measured": corruption_rates(generated, level, seed)}
     if pairs:
         sources["external"] = load_pairs(pairs)
+    success_rates_file = success_rates_file or str(UR5E_CAPABILITIES)
     planner = HsrnPomdpPlanner(success_rates_file=success_rates_file, recall_file=recall_file)
     result = {
         "config": {

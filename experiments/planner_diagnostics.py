@@ -1,6 +1,6 @@
 """Why does a planner miss the reference AOS under noise?  A classification of every miss.
 
-    .venv/bin/python -m plugins.planners.diagnostics [--scenes 150] [--seed 0] [--level moderate]
+    .venv/bin/python -m experiments.planner_diagnostics [--scenes 150] [--seed 0] [--level moderate]
                                                      [--planner hsrn_pomdp] [--x 0.1]
 
 Same scenes, tasks and observations as ``executive eval planners`` (same seeds).  Every task
@@ -24,7 +24,7 @@ in this order:
 Also printed: how confident the noise model is when its argmax is wrong (probability on the
 truth), OR / OP / IA of the observations as docs/design.md 5.1 defines them (all unordered pairs,
 ``none`` included) and over related pairs only, and the closed-loop success (see
-:func:`plugins.planners.rollout.closed_loop`).
+:func:`experiments.rollout.closed_loop`).
 """
 
 from __future__ import annotations
@@ -36,15 +36,17 @@ import numpy as np
 
 from executive.messages import PairProbs, Relation, SceneGraph
 
-from .evaluation import tasks_for_scene
-from .hsrn_greedy import HsrnGreedyPlanner
-from .hsrn_pomdp import HsrnPomdpPlanner
-from .noise import NOISE_LEVELS, NONE, observe, true_pair_classes
-from .noise import perception_metrics as noise_metrics
-from .principle import StackingRelationTree, action_object_set, chain_aos, relevant_set
+from plugins.perception.noise import NOISE_LEVELS, NONE, observe, true_pair_classes
+from plugins.planners.hsrn_greedy import HsrnGreedyPlanner
+from plugins.planners.hsrn_pomdp import HsrnPomdpPlanner
+from plugins.planners.principle import StackingRelationTree, action_object_set, chain_aos, relevant_set
+from plugins.planners.traversal import TraversalPlanner
+from plugins.robots.sapien_ur5e import CAPABILITIES_FILE as UR5E_CAPABILITIES
+
+from .noise_calibration import perception_metrics as noise_metrics
+from .planner_table import tasks_for_scene
 from .rollout import closed_loop
 from .scene_generator import generate_scenes
-from .traversal import TraversalPlanner
 
 __all__ = ["classify_misses", "perception_metrics", "with_truth_on"]
 
@@ -52,7 +54,9 @@ _SWAP_INDEX = np.array([1, 0, 3, 2, 4])
 
 
 def _planner(name: str):
-    return {"traversal": TraversalPlanner, "hsrn_greedy": HsrnGreedyPlanner, "hsrn_pomdp": HsrnPomdpPlanner}[name]()
+    if name == "hsrn_pomdp":
+        return HsrnPomdpPlanner(success_rates_file=str(UR5E_CAPABILITIES))
+    return {"traversal": TraversalPlanner, "hsrn_greedy": HsrnGreedyPlanner}[name]()
 
 
 def with_truth_on(truth: SceneGraph, observed: SceneGraph, pairs) -> SceneGraph:

@@ -19,13 +19,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from executive.messages import Relation, SceneGraph, SceneObject
+from executive.vocabulary import PAPER_CATEGORIES, categories_of_kind
 
 __all__ = ["CATEGORIES", "CUTLERY", "FRUIT", "generate_scene", "generate_scenes", "PILE_TEMPLATES"]
 
-CUTLERY = ("spoon", "fork", "knife", "chopsticks")
-FRUIT = ("apple", "orange", "pear", "peach", "lemon", "banana", "plum")
-CONTAINERS = ("plate", "bowl", "mug", "cup")
-CATEGORIES = CONTAINERS + CUTLERY + FRUIT  # the paper's 15 dining-table categories
+# the paper's 15 dining-table categories, in the order the generator draws them
+CATEGORIES = PAPER_CATEGORIES
+CUTLERY = categories_of_kind("cutlery", among=CATEGORIES)
+FRUIT = categories_of_kind("fruit", among=CATEGORIES)
 
 # half extents (w, h) of each category's box in pixels on a 640 x 480 view of the table
 _HALF = {

@@ -22,8 +22,8 @@ import numpy as np
 
 from executive.messages import GraspStep, SceneGraph
 
-from .noise import NoiseLevel, observe
-from .principle import StackingRelationTree, action_object_set, physical_carry
+from plugins.perception.noise import NoiseLevel, observe
+from plugins.planners.principle import StackingRelationTree, action_object_set, physical_carry
 
 __all__ = ["Rollout", "closed_loop", "restrict"]
 

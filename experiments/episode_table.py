@@ -15,7 +15,7 @@ Per task and planner: success rate, mean grasps, mean simulated time (seconds on
 clock from the first observation to the end, every motion included) and wall time.  Beside
 them, the grasps the same planner needs on the same scene with an *ideal robot* (every grasp
 holds and exactly what rests stably on the grasped object comes along; perfect perception;
-``plugins.planners.rollout.closed_loop``): what the plans alone can save, before any grasp fails.  Writes
+``experiments.rollout.closed_loop``): what the plans alone can save, before any grasp fails.  Writes
 ``episodes.json`` (every episode), ``table3.json``, ``table3.md`` and ``table3.png``; with
 ``--step-reports`` also every grasp's step report (the paper's Fig. 7: camera image with the
 detections, the scene, the plan, the grasp) per episode, to look at a failure.
@@ -38,7 +38,7 @@ from executive.plugins import Command, PlannerPlugin, RobotPlugin
 __all__ = ["EvalEpisodes", "EpisodeBus", "choose_targets", "ideal_grasps", "run_episode", "table3_scenes"]
 
 TASK_TREES = {"ST": "single_target.xml", "MT": "multiple_targets.xml", "TC": "clear_table.xml"}
-TREES_DIR = Path(__file__).resolve().parents[3] / "trees"
+TREES_DIR = Path(__file__).resolve().parents[1] / "trees"
 HELD_HEIGHT = 0.25  # m above the table: no tableware stands this high, a held one is
 
 
@@ -129,7 +129,7 @@ def table3_scenes(robot, first_seed: int, count: int):
 
 def ideal_grasps(planner: PlannerPlugin, truth, targets) -> int:
     """Grasps ``planner`` needs for the task on the true scene with an ideal robot and perception."""
-    from plugins.planners.rollout import closed_loop
+    from experiments.rollout import closed_loop
 
     planner.begin_task()
     ids = list(truth.ids) if targets == "all" else list(targets)
@@ -307,15 +307,16 @@ class EvalEpisodes(Command):
         parser.add_argument("--max-grasps", type=int, default=15, help="grasp guard per episode (default: 15)")
         parser.add_argument("--image-size", default="640x480", help="camera image WxH (default: 640x480)")
         parser.add_argument("--success-rates", type=Path, default=None,
-                            help="grasp_success_rates.json for the HSRN planners (default: the planners' packaged file), "
-                                 "e.g. the one `executive calibrate grasps` wrote")
+                            help="capability file for the HSRN planners (default: the robot's own, "
+                                 "plugins/robots/sapien_ur5e/grasp_success_rates.json), e.g. one `executive "
+                                 "calibrate grasps` wrote")
         parser.add_argument("--out", type=Path, default=Path("out/eval_episodes"), help="output directory")
         parser.add_argument("--step-reports", action="store_true",
                             help="write each episode's grasp steps (camera image with detections, scene, plan, grasp) "
                                  "under OUT/episodes/scene<seed>_<task>_<planner>/steps/")
 
     def run(self, args: argparse.Namespace) -> int:
-        from .robot_plugin import SapienUR5eRobot
+        from plugins.robots.sapien_ur5e.robot_plugin import SapienUR5eRobot
 
         tasks = [t.strip() for t in args.tasks.split(",") if t.strip()]
         planners = [p.strip() for p in args.planners.split(",") if p.strip()]
@@ -325,7 +326,7 @@ class EvalEpisodes(Command):
                   file=sys.stderr)
             return 2
         # checked here, not by the parser: the scene sampler (scipy) stays out of every CLI start
-        from .scene_sampler import SCENE_SETS
+        from plugins.robots.sapien_ur5e.scene_sampler import SCENE_SETS
 
         if args.scene_set not in SCENE_SETS:
             print(f"error: unknown scene set {args.scene_set!r} (one of {', '.join(SCENE_SETS)})", file=sys.stderr)
@@ -336,6 +337,8 @@ class EvalEpisodes(Command):
         args.out.mkdir(parents=True, exist_ok=True)
         episodes: list[dict] = []
         started = time.monotonic()
+        if args.success_rates is None:
+            args.success_rates = SapienUR5eRobot.CAPABILITIES_FILE
         bus = EpisodeBus(robot, planners, args.noise, args.success_rates)
         try:
             for seed, truth, chosen in table3_scenes(robot, args.seed, args.scenes):
@@ -368,7 +371,7 @@ class EvalEpisodes(Command):
         peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
         result = {"perception": "oracle (PRIVILEGED: simulator ground truth through the noise model)", "noise": args.noise,
                   "scenes": args.scenes, "first_seed": args.seed,
-                  "success_rates": str(args.success_rates) if args.success_rates else "planners' packaged file",
+                  "success_rates": str(args.success_rates),
                   "objects": args.objects, "scene_set": args.scene_set, "table": table, "time_saving_percent_vs_traversal": saving,
                   "time_saving_on_scenes_both_completed": paired,
                   "grasps_saved_with_an_ideal_robot_percent": ideal_saving,
