@@ -11,18 +11,22 @@ Ours:
   ``stable[a, b] = (P[a, b, np] + P[b, a, nc]) / 2`` is "a is b's natural parent",
   ``weak[a, b] = (P[a, b, op] + P[b, a, oc]) / 2`` is "a is b's ordinary parent";
 - the probability that b lies (transitively) above a is a noisy-OR over support paths,
-  which treats the pairs as independent, as the factored belief does.
+  which treats the pairs as independent, as the factored belief does;
+- :class:`TaskBelief` is that belief seen from one call's targets: the paper's downgrade of
+  stable support between a target and a non-target to weak, and the derived quantities the
+  reward and the look-ahead read (only stable support, candidate carries), computed once.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Sequence
 
 import numpy as np
 
 from executive.messages import SceneGraph
 
-__all__ = ["SceneBelief"]
+__all__ = ["SceneBelief", "TaskBelief"]
 
 _OP, _OC, _NP, _NC, _NONE = range(5)
 
@@ -94,6 +98,81 @@ class SceneBelief:
                 break
             above = new
         return above
+
+
+@dataclass(frozen=True, eq=False)
+class TaskBelief:
+    """The belief of one planning call: a :class:`SceneBelief` and the call's targets.
+
+    Indices are the scene's object order; every (n, n) array reads ``[a, b]`` as "a relative to
+    b", like ``SceneBelief.stable``.  All arrays are read-only.
+    """
+
+    scene: SceneBelief
+    index: dict[int, int]  # object id -> index
+    is_target: np.ndarray  # (n,) whether the object is one of the call's targets
+    # (n, n) P(a is b's natural parent), b present; zero between a target and a non-target
+    # (paper: their stable support is downgraded to weak)
+    natural_parent: np.ndarray
+    # (n, n) P(a is b's ordinary parent), b present, including the downgraded stable support
+    ordinary_parent: np.ndarray
+    supports: np.ndarray  # (n, n) P(a is present and supports b), stable or weak
+    above: np.ndarray  # (n, n) P(b lies above a), ``SceneBelief.above_matrix``
+    above_any_target: np.ndarray  # (n,) P(the object lies above some target), noisy-OR over targets
+    # (n, n) P(a is present and b's only support, and that support is stable): b comes along
+    # when a is lifted; whatever a and b are
+    only_stable_support: np.ndarray
+    # (n, n) only_stable_support where a and b are both targets or both non-targets: the carry
+    # edges of the principle (a carry keeps to one side of the target / non-target split)
+    carry_candidate: np.ndarray
+
+    @property
+    def n(self) -> int:
+        return self.scene.n
+
+    @property
+    def ids(self) -> tuple[int, ...]:
+        return self.scene.ids
+
+    @property
+    def categories(self) -> tuple[str, ...]:
+        return self.scene.categories
+
+    @property
+    def presence(self) -> np.ndarray:
+        return self.scene.presence
+
+    @property
+    def targets(self) -> list[int]:
+        """Indices of the targets, ascending."""
+        return [k for k in range(self.n) if self.is_target[k]]
+
+    @classmethod
+    def for_targets(cls, scene: SceneBelief, targets: Sequence[int]) -> "TaskBelief":
+        """The belief of ``scene`` for the target ids ``targets`` (all in the scene)."""
+        index = {obj: k for k, obj in enumerate(scene.ids)}
+        n = scene.n
+        is_target = np.zeros(n, dtype=bool)
+        for t in targets:
+            is_target[index[t]] = True
+        g = scene.presence
+        same = is_target[:, None] == is_target[None, :]
+        natural_parent = np.where(same, scene.stable, 0.0) * g[None, :]
+        ordinary_parent = (scene.weak + np.where(same, 0.0, scene.stable)) * g[None, :]
+        supports = scene.support * g[:, None]
+        above = scene.above_matrix()
+        above_any_target = 1.0 - np.prod(1.0 - above[[k for k in range(n) if is_target[k]], :], axis=0)
+        # b's other supports are all absent: prod over x != a of (1 - supports[x, b]), in logs
+        log_free = np.log(np.clip(1.0 - supports, 1e-300, None))
+        others_free = np.exp(log_free.sum(axis=0)[None, :] - log_free)
+        only_stable_support = scene.stable * g[:, None] * others_free
+        np.fill_diagonal(only_stable_support, 0.0)
+        carry_candidate = np.where(same, only_stable_support, 0.0)
+        arrays = (is_target, natural_parent, ordinary_parent, supports, above, above_any_target,
+                  only_stable_support, carry_candidate)
+        for a in arrays:
+            a.setflags(write=False)
+        return cls(scene, index, *arrays)
 
 
 # rows of ``above`` per block in _no_path_through: at most this many float64 (a, k, b) products at
