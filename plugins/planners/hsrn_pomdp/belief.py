@@ -105,26 +105,21 @@ class TaskBelief:
     """The belief of one planning call: a :class:`SceneBelief` and the call's targets.
 
     Indices are the scene's object order; every (n, n) array reads ``[a, b]`` as "a relative to
-    b", like ``SceneBelief.stable``.  All arrays are read-only.
+    b", like ``SceneBelief.stable``.  Stable support between a target and a non-target counts
+    as weak (the paper's downgrade), so a carry keeps to one side of the target split.  All
+    arrays are read-only.
     """
 
     scene: SceneBelief
     index: dict[int, int]  # object id -> index
     is_target: np.ndarray  # (n,) whether the object is one of the call's targets
-    # (n, n) P(a is b's natural parent), b present; zero between a target and a non-target
-    # (paper: their stable support is downgraded to weak)
-    natural_parent: np.ndarray
-    # (n, n) P(a is b's ordinary parent), b present, including the downgraded stable support
-    ordinary_parent: np.ndarray
+    natural_parent: np.ndarray  # (n, n) P(a natural parent of b, b present); 0 across the target split
+    ordinary_parent: np.ndarray  # (n, n) P(a ordinary parent of b, b present), downgraded stable included
     supports: np.ndarray  # (n, n) P(a is present and supports b), stable or weak
     above: np.ndarray  # (n, n) P(b lies above a), ``SceneBelief.above_matrix``
     above_any_target: np.ndarray  # (n,) P(the object lies above some target), noisy-OR over targets
-    # (n, n) P(a is present and b's only support, and that support is stable): b comes along
-    # when a is lifted; whatever a and b are
-    only_stable_support: np.ndarray
-    # (n, n) only_stable_support where a and b are both targets or both non-targets: the carry
-    # edges of the principle (a carry keeps to one side of the target / non-target split)
-    carry_candidate: np.ndarray
+    only_stable_support: np.ndarray  # (n, n) P(a present, b's only support, stably): b comes along with a
+    carry_candidate: np.ndarray  # (n, n) only_stable_support within one side of the target split
 
     @property
     def n(self) -> int:

@@ -75,20 +75,19 @@ class TaskModel:
         self.belief = belief
         self.reward = reward
         cats = belief.categories
-        # (n,) P(a grasp of the object holds), the category's rate for an isolated object
+        # (n,) P(a grasp of the object holds): the category's rate, for an isolated object
         self.own_grasp_rate = np.array([caps.grasp(c) for c in cats])
-        # (n,) P(a grasp of the object holds) where it lies: own_grasp_rate, refined for a
-        # non-target likely resting on a target (_child_alone_rates)
+        # (n,) P(a grasp of the object holds) where it lies: the per-object success of a grasp
         self.grasp_rate = self._child_alone_rates(caps, self.own_grasp_rate)
         # (n, n) P(x stays on carrier p while p is carried), by both categories
         self.carry_rate = np.array([[caps.carry(c, d) for d in cats] for c in cats])
         # (n, n) P(a grasp of x alone, where it rests on p, lifts p too); 0 where never measured
         self.drag = np.array([[caps.drag(c, d) for d in cats] for c in cats])
-        # (n,) P(the detector confirms the object gone): the observation model
+        # (n,) the recall of the category: P(the detector confirms a grasp that removed it)
         self.recall = np.array([caps.recall(c) for c in cats])
         for a in (self.own_grasp_rate, self.grasp_rate, self.carry_rate, self.drag, self.recall):
             a.setflags(write=False)
-        # (root index, removed index set) -> factor on its success, for the task's failed steps
+        # (root, removed set) -> factor on that action's success, for the task's failed steps
         self.tried = self._tried_factors(outcomes)
 
     def _child_alone_rates(self, caps: Capabilities, own: np.ndarray) -> np.ndarray:
