@@ -3,10 +3,14 @@
 For each of ``--scenes`` scenes (3-6 objects, seeds ``--seed`` on, from the ``--scene-set``:
 ``random``, the sampler's mix over every category, or ``paper``, bowls, mugs, cutlery and fruit
 stacked in order as in the paper's robot experiment) and each task -- ST (one
-target), MT (two targets), TC (clear the table) -- every planner runs the task tree of that
-task (``trees/single_target.xml``, ``multiple_targets.xml``, ``clear_table.xml``) with the
-ORACLE perception (privileged: ground truth through the noise model, ``--noise`` moderate by
-default) over the bus, exactly as ``executive run`` does, on a fresh reset of the same scene.
+target), MT (two targets), TC (clear the table) -- every system runs the task tree of that
+task (``trees/single_target.xml``, ``multiple_targets.xml``, ``clear_table.xml``) over the bus,
+exactly as ``executive run`` does, on a fresh reset of the same scene.  A system is a perception
+plugin with a planner (``--systems hsrn+hsrn_pomdp,ggnn_vmrn+traversal``, the paper's Table III
+comparison); ``--planners`` pairs each planner with the ORACLE perception (privileged: ground
+truth through the noise model, ``--noise`` moderate by default).  Every look is scored against
+the simulator's truth (missed objects, phantoms, wrong relations), so a failed episode is put
+down to perception, planning or grasping (:func:`failure_class`).
 
 Targets are chosen once per scene from the simulator's ground truth, the same for every
 planner: ST prefers an object with something on top of it (the interesting case), MT draws two.
@@ -33,7 +37,11 @@ from typing import Any
 
 import numpy as np
 
-from executive.plugins import Command, PlannerPlugin, RobotPlugin
+from executive.plugins import Command, PerceptionPlugin, PlannerPlugin, RobotPlugin
+
+from plugins.perception.noise import NONE, true_pair_classes
+
+from .noise_calibration import match_detections
 
 __all__ = ["EvalEpisodes", "EpisodeBus", "choose_targets", "ideal_grasps", "run_episode", "table3_scenes"]
 
@@ -45,8 +53,9 @@ HELD_HEIGHT = 0.25  # m above the table: no tableware stands this high, a held o
 class _Borrowed(RobotPlugin):
     """The evaluation's robot, lent to the bus: the bus's shutdown must not close its simulator."""
 
-    def __init__(self, robot):
+    def __init__(self, robot, on_execute=None):
         self.robot = robot
+        self.on_execute = on_execute
 
     def reset(self, spec):
         return self.robot.reset(spec)
@@ -55,7 +64,10 @@ class _Borrowed(RobotPlugin):
         return self.robot.observe()
 
     def execute(self, action):
-        return self.robot.execute(action)
+        result = self.robot.execute(action)
+        if self.on_execute is not None:
+            self.on_execute(action, result)
+        return result
 
     def ground_truth(self):
         return self.robot.ground_truth()
@@ -83,39 +95,141 @@ class _PlannerSwitch(PlannerPlugin):
             planner.close()
 
 
-class EpisodeBus:
-    """The oracle perception, the planners and the shared robot on one bus, for many episodes."""
+class _PerceptionSwitch(PerceptionPlugin):
+    """Serves the current system's perception and scores each of its looks against the truth.
 
-    def __init__(self, robot, planners, noise: str, success_rates=None):
+    The score is the evaluation's, privileged: the robot's ground truth of the same frame, matched
+    as Table I matches (category and IoU > 0.5), gives the true objects the look missed, the
+    detections that match nothing, and the pairs whose relation class is wrong.
+    """
+
+    def __init__(self, perceptions: dict, robot):
+        self.perceptions = perceptions
+        self.current = next(iter(perceptions))
+        self.robot = robot
+        self.looks: list[dict] = []
+
+    def bind_peers(self, peers) -> None:
+        for perception in self.perceptions.values():
+            perception.bind_peers(peers)
+
+    def perceive(self, observation):
+        scene = self.perceptions[self.current].perceive(observation)
+        self.looks.append(score_look(self.robot.ground_truth(), scene))
+        return scene
+
+    def close(self) -> None:
+        for perception in self.perceptions.values():
+            perception.close()
+
+
+def score_look(truth, scene) -> dict:
+    """Perception errors of one look: missed true objects, unmatched detections, wrong pair classes."""
+    match = match_detections(truth, scene)
+    matched = {scene.objects[a].id: truth.objects[k].id for a, k in enumerate(match) if k is not None}
+    true_classes, seen = true_pair_classes(truth), true_pair_classes(scene)
+    index = {o.id: k for k, o in enumerate(truth.objects)}
+    wrong = []
+    for a in range(len(scene.objects)):
+        for b in range(a + 1, len(scene.objects)):
+            ia, ib = matched.get(scene.objects[a].id), matched.get(scene.objects[b].id)
+            if ia is not None and ib is not None and int(seen[a, b]) != int(true_classes[index[ia], index[ib]]):
+                wrong.append([ia, ib])
+    return {
+        "missed": sorted(o.id for o in truth.objects if o.id not in matched.values()),
+        "phantom": sorted(o.id for o in scene.objects if o.id not in matched),
+        "wrong_relations": wrong,
+        "matched": {str(k): v for k, v in matched.items()},
+        "related_pairs": int(np.sum(np.triu(true_classes != NONE, 1))),
+    }
+
+
+def parse_systems(text: str) -> list[tuple[str, str]]:
+    """``"ggnn_vmrn+traversal,hsrn+hsrn_pomdp"`` -> ``[("ggnn_vmrn", "traversal"), ("hsrn", "hsrn_pomdp")]``."""
+    systems = []
+    for item in (s.strip() for s in text.split(",")):
+        perception, sep, planner = item.partition("+")
+        if not item or not sep or not perception or not planner:
+            raise ValueError(f"system {item!r} is not PERCEPTION+PLANNER (e.g. hsrn+hsrn_pomdp)")
+        systems.append((perception, planner))
+    return systems
+
+
+class EpisodeBus:
+    """The systems' perceptions and planners and the shared robot on one bus, for many episodes.
+
+    ``systems``: ``{row name: (perception, planner)}``; each episode serves one of them.
+    """
+
+    def __init__(self, robot, systems: dict[str, tuple[str, str]], noise: str, success_rates=None):
         from executive.hosting import PluginSet
         from executive.plugins import load_plugin
 
-        loaded = {}
-        for name in planners:
-            options = {"success_rates_file": str(success_rates)} if success_rates and name.startswith("hsrn") else {}
-            loaded[name] = load_plugin("planner", name, **options)
+        planners, perceptions = {}, {}
+        for perception, planner in systems.values():
+            if planner not in planners:
+                options = {"success_rates_file": str(success_rates)} if success_rates and planner.startswith("hsrn") else {}
+                planners[planner] = load_plugin("planner", planner, **options)
+            if perception not in perceptions:
+                options = {"noise": noise} if perception == "oracle" else {}
+                perceptions[perception] = load_plugin("perception", perception, **options)
+        self.systems = dict(systems)
         self.robot = robot
-        self.perception = load_plugin("perception", "oracle", noise=noise)
-        self.switch = _PlannerSwitch(loaded)
-        names = {"perception": "oracle", "planner": "episode_planner", "robot": "sapien_ur5e"}
-        self.plugins = PluginSet.start(names, instances={"robot": _Borrowed(robot), "perception": self.perception,
-                                                         "planner": self.switch})
+        self.switch = _PlannerSwitch(planners)
+        self.perception = _PerceptionSwitch(perceptions, robot)
+        self.privileged = sorted(name for name, p in perceptions.items() if p.PRIVILEGED)
+        names = {"perception": "episode_perception", "planner": "episode_planner", "robot": "sapien_ur5e"}
+        self.grasps: list[dict] = []
+        self.plugins = PluginSet.start(names, instances={"robot": _Borrowed(robot, self._executed),
+                                                         "perception": self.perception, "planner": self.switch})
+
+    def _executed(self, action, result) -> None:
+        # the look the grasp was planned from: the last one before it
+        self.grasps.append({"object": action.object, "look": len(self.perception.looks) - 1,
+                            "success": bool(result.success)})
+
+    def use(self, system: str, seed: int) -> None:
+        """Serve ``system`` for the next episode; the oracle's noise draws restart from ``seed``."""
+        perception, planner = self.systems[system]
+        self.switch.current, self.perception.current = planner, perception
+        current = self.perception.perceptions[perception]
+        if hasattr(current, "rng"):
+            current.rng = np.random.default_rng(seed)  # the same noise draws for every planner
+        self.perception.looks = []
+        self.grasps = []
 
     def close(self) -> None:
         self.plugins.close()
 
 
-def choose_targets(truth, seed: int) -> dict[str, Any]:
-    """Targets per task from the scene's ground truth (ids = the robot's stable object ids)."""
+def choose_targets(truth, seed: int, by_name: bool = False) -> dict[str, Any]:
+    """Targets per task from the scene's ground truth (ids = the robot's stable object ids).
+
+    ``by_name``: only objects whose category is unique in the scene, so that the task can be
+    given by category name to a perception that numbers objects its own way (a learned one).
+    """
     rng = np.random.default_rng(seed)
-    ids = [o.id for o in truth.objects]
-    above = [o.id for o in truth.objects if truth.children(o.id)]
+    counts: dict[str, int] = {}
+    for o in truth.objects:
+        counts[o.category] = counts.get(o.category, 0) + 1
+    pool = [o for o in truth.objects if counts[o.category] == 1] if by_name else list(truth.objects)
+    pool = pool or list(truth.objects)
+    ids = [o.id for o in pool]
+    above = [o.id for o in pool if truth.children(o.id)]
     st = int(rng.choice(above)) if above else int(rng.choice(ids))
     mt = sorted(int(i) for i in rng.choice(ids, size=min(2, len(ids)), replace=False))
     return {"ST": [st], "MT": mt, "TC": "all"}
 
 
-def table3_scenes(robot, first_seed: int, count: int):
+def target_names(truth, targets) -> Any:
+    """The same targets as category names (``all`` stays ``all``)."""
+    if targets == "all":
+        return targets
+    category = {o.id: o.category for o in truth.objects}
+    return ",".join(category[t] for t in targets)
+
+
+def table3_scenes(robot, first_seed: int, count: int, by_name: bool = False):
     """Table III's scenes on ``robot``: (seed, ground truth, targets per task), empty tables skipped."""
     from executive.messages import SceneSpec
 
@@ -124,7 +238,7 @@ def table3_scenes(robot, first_seed: int, count: int):
         robot.observe()
         truth = robot.ground_truth()
         if truth.objects:
-            yield seed, truth, choose_targets(truth, seed)
+            yield seed, truth, choose_targets(truth, seed, by_name)
 
 
 def ideal_grasps(planner: PlannerPlugin, truth, targets) -> int:
@@ -136,17 +250,19 @@ def ideal_grasps(planner: PlannerPlugin, truth, targets) -> int:
     return len(closed_loop(planner, truth, ids, lambda scene, rng: scene, np.random.default_rng(0)).executed)
 
 
-def run_episode(bus: EpisodeBus, planner: str, task: str, targets, seed: int, max_grasps: int,
-                timeout_s: float = 900.0) -> dict:
-    """One closed-loop episode of the task tree over the bus; returns its record."""
+def run_episode(bus: EpisodeBus, system: str, task: str, targets, seed: int, max_grasps: int,
+                timeout_s: float = 900.0, spec: Any = None) -> dict:
+    """One closed-loop episode of the task tree over the bus with ``system``; returns its record.
+
+    ``targets``: true ids, for the success check; ``spec``: what the tree is told (default the ids;
+    category names for a perception with its own numbering)."""
     from executive.runner import executive_registry
     from executive.tree import load_tree
 
     robot = bus.robot
-    bus.switch.current = planner
-    bus.perception.rng = np.random.default_rng(seed)  # the same noise draws for every planner
+    bus.use(system, seed)
     tree_path = TREES_DIR / TASK_TREES[task]
-    inputs = {"targets": targets, "seed": seed, "max_grasps": max_grasps}
+    inputs = {"targets": targets if spec is None else spec, "seed": seed, "max_grasps": max_grasps}
     started = time.monotonic()
     tree = load_tree(str(tree_path), executive_registry(), context={"plugins": bus.plugins}, inputs=inputs)
     status = tree.tick_until_done(period_s=0.005, timeout_s=timeout_s)
@@ -160,8 +276,10 @@ def run_episode(bus: EpisodeBus, planner: str, task: str, targets, seed: int, ma
     # object high above the table at the end hangs in the gripper, out of the camera's sight
     left = {robot.object_name(t): [round(float(v), 3) for v in robot.object_position(t)]
             for t in truth_ids if t not in placed}
+    perception, planner = bus.systems[system]
     return {
-        "task": task, "planner": planner, "seed": seed, "targets": targets, "target_ids": truth_ids,
+        "task": task, "planner": system, "perception": perception, "planner_plugin": planner,
+        "seed": seed, "targets": targets if spec is None else spec, "target_ids": truth_ids,
         "status": status.name, "success": bool(status.name == "SUCCESS" and fetched),
         "grasps": grasps, "sim_s": round(robot.sim_time - robot.episode_start, 3), "wall_s": round(wall, 2),
         "placements": {robot.object_name(k): v for k, v in placed.items()},
@@ -169,6 +287,8 @@ def run_episode(bus: EpisodeBus, planner: str, task: str, targets, seed: int, ma
         "non_targets_in_target_area": sum(1 for k, v in placed.items() if v == "target" and k not in truth_ids),
         "targets_left_at": left,
         "failures": failures,  # every failure of the tree, in order (the last says why it stopped)
+        "looks": list(bus.perception.looks),  # each look's perception errors against the truth
+        "grasp_log": list(bus.grasps),  # each grasp's object (perception id), the look it came from, success
     }
 
 
@@ -245,6 +365,56 @@ def failure_cause(episode: dict) -> str:
             f"{names or 'nothing'}; not placed: {', '.join(left) or 'none'})")
 
 
+FAILURE_CLASSES = ("grasping", "perception: missed object", "perception: phantom object",
+                   "perception: wrong relation", "planning")
+
+
+def failure_class(episode: dict) -> str:
+    """What a failed episode failed on, from its tree failures and its looks' errors, in this order:
+
+    - a grasp of a detection that matches no true object: perception, phantom object;
+    - the run stopped on a grasp (failed, given up, or the budget spent on failed grasps):
+      grasping;
+    - a target was lost by the target tracking, or missed by a look (never found, or the table
+      reported clear with it on it): perception, missed object;
+    - a look got a relation wrong between true objects: perception, wrong relation;
+    - else: planning (the plan, right perception given, did not fetch the targets).
+    """
+    looks = episode.get("looks", [])
+    failures = episode.get("failures", [])
+    for grasp in episode.get("grasp_log", []):
+        if not grasp["success"] and 0 <= grasp["look"] < len(looks) and grasp["object"] in looks[grasp["look"]]["phantom"]:
+            return FAILURE_CLASSES[2]
+    last = [f for f in failures if not f.startswith("GraspBudgetLeft")]
+    if episode["status"] != "SUCCESS" and last and last[-1].startswith(("ExecuteGrasp", "GraspNotAbandoned")):
+        return FAILURE_CLASSES[0]
+    targets = set(episode.get("target_ids", []))
+    lost = episode["status"] != "SUCCESS" and last and last[-1].startswith("UpdateTargets")
+    if lost or any(targets & set(look["missed"]) for look in looks):
+        return FAILURE_CLASSES[1]
+    if any(look["wrong_relations"] for look in looks):
+        return FAILURE_CLASSES[3]
+    return FAILURE_CLASSES[4]
+
+
+def perception_errors(episodes: list[dict]) -> dict:
+    """Per system: looks, and the share of looks that missed an object, saw a phantom, or got a relation wrong."""
+    out: dict = {}
+    for system in dict.fromkeys(e["planner"] for e in episodes):
+        looks = [look for e in episodes if e["planner"] == system for look in e.get("looks", [])]
+        if not looks:
+            continue
+        related = sum(look["related_pairs"] for look in looks)
+        out[system] = {
+            "looks": len(looks),
+            "looks_with_a_missed_object": round(sum(bool(look["missed"]) for look in looks) / len(looks), 3),
+            "looks_with_a_phantom": round(sum(bool(look["phantom"]) for look in looks) / len(looks), 3),
+            "looks_with_a_wrong_relation": round(sum(bool(look["wrong_relations"]) for look in looks) / len(looks), 3),
+            "wrong_pairs_per_true_relation": round(sum(len(look["wrong_relations"]) for look in looks) / max(related, 1), 3),
+        }
+    return out
+
+
 def _paired_saving(episodes: list[dict], tasks, ours: str, baseline: str) -> dict:
     """Time saved on the scenes where both planners succeeded: the same task done both ways.
 
@@ -267,7 +437,7 @@ def _paired_saving(episodes: list[dict], tasks, ours: str, baseline: str) -> dic
     return out
 
 
-def _plot(path: Path, table: dict, planners) -> None:
+def _plot(path: Path, table: dict, planners, perception: str = "oracle") -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -285,7 +455,7 @@ def _plot(path: Path, table: dict, planners) -> None:
         ax.set_xticklabels(tasks)
         ax.set_title(label)
     axes[0].legend(fontsize=8)
-    fig.suptitle("Closed-loop episodes, simulated UR5e, ORACLE perception (privileged) at moderate noise", fontsize=9)
+    fig.suptitle(f"Closed-loop episodes, simulated UR5e; perception: {perception}", fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -298,7 +468,12 @@ class EvalEpisodes(Command):
         parser.add_argument("--scenes", type=int, default=12, help="number of scenes (default: 12, as the paper)")
         parser.add_argument("--seed", type=int, default=0, help="first scene seed")
         parser.add_argument("--tasks", default="ST,MT,TC", help="tasks, comma-separated (default: ST,MT,TC)")
-        parser.add_argument("--planners", default="traversal,hsrn_pomdp", help="planners, comma-separated")
+        parser.add_argument("--planners", default="traversal,hsrn_pomdp",
+                            help="planners, comma-separated, each with the oracle perception (default: traversal,hsrn_pomdp)")
+        parser.add_argument("--systems", default=None, metavar="PERCEPTION+PLANNER,...",
+                            help="whole systems instead of --planners, e.g. ggnn_vmrn+traversal,hsrn+hsrn_pomdp: each "
+                                 "perception plugin with its planner; the last with hsrn_pomdp is ours, the others "
+                                 "its baselines")
         parser.add_argument("--noise", default="moderate", help="oracle noise level (default: moderate)")
         parser.add_argument("--objects", default="3-6", help="objects per scene (default: 3-6)")
         parser.add_argument("--scene-set", default="random",
@@ -319,7 +494,24 @@ class EvalEpisodes(Command):
         from plugins.robots.sapien_ur5e.robot_plugin import SapienUR5eRobot
 
         tasks = [t.strip() for t in args.tasks.split(",") if t.strip()]
-        planners = [p.strip() for p in args.planners.split(",") if p.strip()]
+        if args.systems:
+            try:
+                systems = {f"{p}+{q}": (p, q) for p, q in parse_systems(args.systems)}
+            except ValueError as exc:
+                print(f"error: --systems: {exc}", file=sys.stderr)
+                return 2
+        else:
+            systems = {q: ("oracle", q) for q in (p.strip() for p in args.planners.split(",")) if q}
+        from executive.plugins import available_plugins
+
+        known = available_plugins()
+        unknown = [f"{kind} {name!r}" for pair in systems.values() for kind, name in zip(("perception", "planner"), pair)
+                   if name not in known[kind]]
+        if unknown:
+            print(f"error: unknown {unknown[0]} (perception: {', '.join(known['perception'])}; planner: "
+                  f"{', '.join(known['planner'])})", file=sys.stderr)
+            return 2
+        planners = list(systems)
         bad = [t for t in tasks if t not in TASK_TREES]
         if bad or args.scenes < 1:
             print(f"error: {'unknown task ' + bad[0] + ' (tasks: ST, MT, TC)' if bad else '--scenes must be at least 1'}",
@@ -339,37 +531,57 @@ class EvalEpisodes(Command):
         started = time.monotonic()
         if args.success_rates is None:
             args.success_rates = SapienUR5eRobot.CAPABILITIES_FILE
-        bus = EpisodeBus(robot, planners, args.noise, args.success_rates)
         try:
-            for seed, truth, chosen in table3_scenes(robot, args.seed, args.scenes):
+            bus = EpisodeBus(robot, systems, args.noise, args.success_rates)
+        except Exception as exc:  # an unknown plugin or bad weights: one line, nothing run
+            robot._robot.close()
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+        try:
+            by_name = any(p != "oracle" for p, _ in systems.values())
+            for seed, truth, chosen in table3_scenes(robot, args.seed, args.scenes, by_name):
                 for task in tasks:
                     for planner in planners:
-                        ideal = ideal_grasps(bus.switch.planners[planner], truth, chosen[task])
+                        ideal = ideal_grasps(bus.switch.planners[systems[planner][1]], truth, chosen[task])
                         if args.step_reports:
                             robot.set_report_dir(args.out / "episodes" / f"scene{seed:02d}_{task}_{planner}")
-                        record = run_episode(bus, planner, task, chosen[task], seed, args.max_grasps)
+                        spec = target_names(truth, chosen[task]) if by_name else None
+                        record = run_episode(bus, planner, task, chosen[task], seed, args.max_grasps, spec=spec)
                         record["ideal_grasps"] = ideal
                         episodes.append(record)
                         print(f"[{time.monotonic() - started:7.1f} s] scene {seed} {task} {planner}: "
                               f"{'success' if record['success'] else 'FAILED'} grasps={record['grasps']} "
                               f"sim={record['sim_s']:.1f} s wall={record['wall_s']:.1f} s", file=sys.stderr, flush=True)
                         (args.out / "episodes.json").write_text(json.dumps(episodes, indent=2, default=str))
-            self._write(args, episodes, tasks, planners, time.monotonic() - started)
+            self._write(args, episodes, tasks, planners, time.monotonic() - started, bus.privileged, systems)
         finally:
             # results are on disk before the bus and the simulator go down
             bus.close()
             robot._robot.close()
         return 0
 
-    def _write(self, args, episodes, tasks, planners, wall: float) -> None:
+    def _write(self, args, episodes, tasks, planners, wall: float, privileged=("oracle",), systems=None) -> None:
         import resource
 
+        systems = systems or {p: ("oracle", p) for p in planners}
+        ours = next((s for s in reversed(planners) if systems[s][1] == "hsrn_pomdp"), planners[-1])
+        baselines = [s for s in planners if s != ours]
         table = _summarise(episodes, tasks, planners)
-        saving = _saving(table, "hsrn_pomdp", "traversal")
-        ideal_saving = _saving(table, "hsrn_pomdp", "traversal", "mean_ideal_grasps")
-        paired = _paired_saving(episodes, tasks, "hsrn_pomdp", "traversal")
+        base = baselines[0] if baselines else ours
+        saving = _saving(table, ours, base)
+        ideal_saving = _saving(table, ours, base, "mean_ideal_grasps")
+        paired = _paired_saving(episodes, tasks, ours, base)
+        against = {b: {"time_saving_percent": _saving(table, ours, b),
+                       "time_saving_on_scenes_both_completed": _paired_saving(episodes, tasks, ours, b)} for b in baselines}
+        causes = {s: {c: sum(1 for e in episodes if e["planner"] == s and not e["success"] and failure_class(e) == c)
+                      for c in FAILURE_CLASSES} for s in planners}
+        errors = perception_errors(episodes)
         peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-        result = {"perception": "oracle (PRIVILEGED: simulator ground truth through the noise model)", "noise": args.noise,
+        perception_note = ", ".join(f"{p}{' (PRIVILEGED: simulator ground truth through the noise model)' if p in privileged else ''}"
+                                    for p in dict.fromkeys(v[0] for v in systems.values()))
+        result = {"perception": perception_note, "systems": {k: list(v) for k, v in systems.items()},
+                  "ours": ours, "against": against, "failure_causes": causes, "perception_errors": errors,
+                  "noise": args.noise,
                   "scenes": args.scenes, "first_seed": args.seed,
                   "success_rates": str(args.success_rates),
                   "objects": args.objects, "scene_set": args.scene_set, "table": table, "time_saving_percent_vs_traversal": saving,
@@ -379,7 +591,7 @@ class EvalEpisodes(Command):
                   "wall_s_per_episode": round(wall / max(len(episodes), 1), 1), "peak_rss_mb": round(peak_mb, 1)}
         (args.out / "table3.json").write_text(json.dumps(result, indent=2))
         lines = ["# Table III: closed-loop episodes (simulated UR5e)", "",
-                 f"Perception: **oracle (privileged ground truth + {args.noise} noise)**, not a learned model. "
+                 f"Perception: **{perception_note}**" + (f", oracle noise {args.noise}. " if privileged else ". ") +
                  f"{args.scenes} scenes of {args.objects} objects from seed {args.seed}, scene set "
                  f"`{args.scene_set}`; HSRN success rates: "
                  f"{result['success_rates']}; wall time {wall:.0f} s ({result['wall_s_per_episode']} s per episode), "
@@ -395,19 +607,31 @@ class EvalEpisodes(Command):
         lines += ["", "Success: every target in the target area and the tree reports success; clean success: and no "
                   "non-target in the target area. Grasps, ideal robot: what the same planner needs on the same "
                   "scene when every grasp holds and exactly what rests stably on the grasped object comes along."]
-        if saving:
-            lines += ["", "Time saved by hsrn_pomdp vs traversal (%): " + ", ".join(f"{k} {v}" for k, v in saving.items())]
+        for b in baselines:
+            if against[b]["time_saving_percent"]:
+                lines += ["", f"Time saved by {ours} vs {b} (%): "
+                          + ", ".join(f"{k} {v}" for k, v in against[b]["time_saving_percent"].items())]
         if ideal_saving:
-            lines += ["", "Grasps hsrn_pomdp saves vs traversal with an ideal robot (%, the plans alone): "
+            lines += ["", f"Grasps {ours} saves vs {base} with an ideal robot (%, the plans alone): "
                       + ", ".join(f"{k} {v}" for k, v in ideal_saving.items())]
         if paired:
             cells = [f"{k} {v['percent']} ({v['scenes']} scenes)" for k, v in paired.items() if k != "mean"]
             lines += ["", "On the scenes both completed (%): " + ", ".join(cells)
                       + (f", mean {paired['mean']}" if "mean" in paired else "")]
+        lines += ["", "## Failure causes (failed episodes)", "", "| system | " + " | ".join(FAILURE_CLASSES) + " |",
+                  "|---|" + "---|" * len(FAILURE_CLASSES)]
+        lines += [f"| {s} | " + " | ".join(str(causes[s][c]) for c in FAILURE_CLASSES) + " |" for s in planners]
+        if errors:
+            lines += ["", "## Perception errors per look (against the simulator's truth)", "",
+                      "| system | looks | missed an object | a phantom | a wrong relation | wrong pairs per true relation |",
+                      "|---|---|---|---|---|---|"]
+            lines += [f"| {s} | {v['looks']} | {v['looks_with_a_missed_object']:.1%} | {v['looks_with_a_phantom']:.1%} | "
+                      f"{v['looks_with_a_wrong_relation']:.1%} | {v['wrong_pairs_per_true_relation']:.3f} |"
+                      for s, v in errors.items()]
         failed = [e for e in episodes if not e["success"]]
         if failed:
-            lines += ["", "## Failed episodes", ""] + [f"- {failure_cause(e)}" for e in failed]
+            lines += ["", "## Failed episodes", ""] + [f"- {failure_cause(e)} ({failure_class(e)})" for e in failed]
         (args.out / "table3.md").write_text("\n".join(lines) + "\n")
         if table:
-            _plot(args.out / "table3.png", table, planners)
+            _plot(args.out / "table3.png", table, planners, perception_note)
         print(json.dumps({"out": str(args.out), "table": table, "saving": saving, "wall_s": round(wall, 1)}))

@@ -31,7 +31,9 @@ class Observation:
 
     ``depth`` is in millimetres (uint16, 0 = no reading), as a D435i delivers it.
     ``camera_pose`` is the world-from-camera transform, OpenCV axes (x right,
-    y down, z forward).
+    y down, z forward).  ``robot_mask`` (optional, (H, W) bool) marks the pixels that show the
+    robot itself (a wrist camera sees the gripper's fingers): perception ignores what it finds
+    there, since a robot's own body is never an object on the table.
     """
 
     VERSION = 1
@@ -43,9 +45,10 @@ class Observation:
     camera_pose: np.ndarray  # (4, 4) float64
     stamp: float = 0.0  # simulated seconds
     frame_id: str = "wrist_camera"
+    robot_mask: np.ndarray | None = None  # (H, W) bool, the robot's own pixels
 
     def to_dict(self) -> dict:
-        return {
+        data = {
             "version": self.VERSION,
             "rgb": self.rgb,
             "depth": self.depth,
@@ -54,6 +57,9 @@ class Observation:
             "stamp": self.stamp,
             "frame_id": self.frame_id,
         }
+        if self.robot_mask is not None:
+            data["robot_mask"] = self.robot_mask
+        return data
 
     @classmethod
     def from_dict(cls, data: Any) -> "Observation":
@@ -69,6 +75,11 @@ class Observation:
         pose = _require_array(data.get("camera_pose"), "camera_pose", ndim=2)
         if pose.shape != (4, 4):
             raise MessageError("camera_pose", f"expected shape (4, 4), got {pose.shape}")
+        mask = data.get("robot_mask")
+        if mask is not None:
+            mask = _require_array(mask, "robot_mask", dtype=np.bool_, ndim=2)
+            if mask.shape != rgb.shape[:2]:
+                raise MessageError("robot_mask", f"shape {mask.shape} does not match rgb {rgb.shape[:2]}")
         return cls(
             rgb=rgb,
             depth=depth,
@@ -76,6 +87,7 @@ class Observation:
             camera_pose=pose.astype(np.float64, copy=False),
             stamp=_require_number(data.get("stamp", 0.0), "stamp"),
             frame_id=_require_str(data.get("frame_id", "wrist_camera"), "frame_id"),
+            robot_mask=mask,
         )
 
 

@@ -33,8 +33,11 @@ from .heads import RelationHead, symmetric_probs
 from .weights import WEIGHTS_DIR, load_weights
 
 __all__ = ["LearnedPerception", "VmrnPerception", "GgnnVmrnPerception", "HsrnPerception", "LEARNED_PLUGINS",
-           "to_five_classes", "most_likely_relations"]
+           "to_five_classes", "most_likely_relations", "on_the_robot"]
 
+# a detection with this share of its box on the robot's own pixels is the robot, not an object (the
+# wrist camera's view of the gripper's fingers reads as a cup to a detector never shown them)
+ROBOT_SHARE = 0.3
 # where each 3-class output goes among PAIR_CLASSES ("op", "oc", "np", "nc", "none")
 THREE_TO_FIVE = {"parent": "op", "child": "oc", "none": "none"}
 
@@ -120,7 +123,7 @@ class LearnedPerception(PerceptionPlugin):
         self.categories = list(self.detector_meta["categories"])
 
     def perceive(self, observation: Observation) -> SceneGraph:
-        return self.perceive_image(observation.rgb)
+        return self.relations(*self.detect(observation.rgb), robot_mask=observation.robot_mask)
 
     @torch.no_grad()
     def perceive_image(self, rgb: np.ndarray) -> SceneGraph:
@@ -140,14 +143,17 @@ class LearnedPerception(PerceptionPlugin):
 
     @torch.no_grad()
     def relations(self, features: dict, size: tuple[int, int], scale: tuple[float, float], found: dict,
-                  score_threshold: float | None = None) -> SceneGraph:
+                  score_threshold: float | None = None, robot_mask: np.ndarray | None = None) -> SceneGraph:
         """The SceneGraph of one detector pass: kept detections (from ``score_threshold``, default the
-        plugin's), the head's pair probabilities, the SRT."""
+        plugin's; none mostly on the robot's own pixels, ``robot_mask``), the head's pair
+        probabilities, the SRT."""
         keep = found["scores"] >= (self.score_threshold if score_threshold is None else score_threshold)
         boxes, labels, scores = found["boxes"][keep], found["labels"][keep], found["scores"][keep]
         # one object, one label: torchvision keeps per-class boxes, a second class on the same box is dropped
         keep = nms(boxes, scores, 0.7)
         keep = keep[torch.argsort(keep)]
+        if robot_mask is not None:
+            keep = keep[[not on_the_robot(boxes[k].tolist(), robot_mask) for k in keep.tolist()]]
         boxes, labels, scores = boxes[keep], labels[keep], scores[keep]
         n = len(boxes)
         sx, sy = scale
@@ -164,6 +170,16 @@ class LearnedPerception(PerceptionPlugin):
         )
         return SceneGraph(objects=objects, relations=tuple(most_likely_relations(probs, ids)),
                           pair_probs=PairProbs(probs=probs))
+
+
+def on_the_robot(box: list[float], robot_mask: np.ndarray, share: float = ROBOT_SHARE) -> bool:
+    """Whether at least ``share`` of the pixels in ``box`` (x1, y1, x2, y2) show the robot itself."""
+    h, w = robot_mask.shape
+    x1, y1 = max(int(box[0]), 0), max(int(box[1]), 0)
+    x2, y2 = min(int(np.ceil(box[2])), w), min(int(np.ceil(box[3])), h)
+    if x2 <= x1 or y2 <= y1:
+        return False
+    return float(robot_mask[y1:y2, x1:x2].mean()) >= share
 
 
 class VmrnPerception(LearnedPerception):
