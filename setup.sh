@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Sets up everything the project needs, idempotently:
 #   1. the system part: a Vulkan driver SAPIEN can render with (Mesa >= 25 lavapipe on
-#      machines without an NVIDIA driver),
+#      machines without an NVIDIA driver), and headless Chromium, in which the tests open a
+#      run's web page,
 #   2. a local virtual environment in .venv with the pinned Python dependencies and this
 #      project installed in editable mode.
 # A second run finds its stamp and returns in seconds.  FORCE=1 ./setup.sh reinstalls.
@@ -65,6 +66,20 @@ ensure_vulkan() {
     fi
 }
 
+ensure_chromium() {
+    # only the tests need it (a run's index.html opened in a real browser); they skip without it
+    if command -v chromium >/dev/null 2>&1 || command -v chromium-browser >/dev/null 2>&1; then
+        return 0
+    fi
+    if ! command -v apt-get >/dev/null 2>&1 || [ "$(id -u)" -ne 0 ]; then
+        say "note: no Chromium; the browser test of the run report will skip (Debian, as root: apt-get install chromium)"
+        return 0
+    fi
+    say "installing headless Chromium for the run report's browser test"
+    export DEBIAN_FRONTEND=noninteractive
+    apt-get install -y -qq chromium >/dev/null 2>&1 || { apt-get update -qq && apt-get install -y -qq chromium >/dev/null; }
+}
+
 # ----------------------------------------------------------------------------- Python part
 setup_inputs_hash() {
     # Everything that decides what gets installed; a change to any of them reinstalls.
@@ -91,5 +106,6 @@ ensure_venv() {
 }
 
 ensure_vulkan
+ensure_chromium
 ensure_venv
 say "ready: $venv"

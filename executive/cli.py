@@ -108,6 +108,19 @@ def cmd_nodes(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_report(args: argparse.Namespace) -> int:
+    from .report import build_report
+
+    if not (Path(args.out) / "summary.json").is_file() and not (Path(args.out) / "steps").is_dir():
+        return _fail(f"{args.out} is not a run's output directory (no summary.json, no steps/)")
+    try:
+        path = build_report(args.out)
+    except OSError as exc:
+        return _fail(f"{args.out}: cannot write the report: {exc.strerror or exc}", EXIT_FAILURE)
+    print(path)
+    return 0
+
+
 # --------------------------------------------------------------------------- run / serve
 
 
@@ -178,6 +191,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--groot", action="store_true",
                    help="print the Groot2 <TreeNodesModel> palette (the BT.CPP built-ins included)")
     p.set_defaults(func=cmd_nodes)
+
+    p = sub.add_parser("report", help="rebuild OUT/index.html, the web page of a run's report")
+    p.add_argument("out", metavar="OUT", help="the --out directory of `executive run`")
+    p.set_defaults(func=cmd_report)
 
     p = sub.add_parser("serve", help="serve one plugin as a bus node")
     p.add_argument("plugin", help=f"<kind>.<name>, kinds: {', '.join(KINDS)} (e.g. planner.hsrn_pomdp)")

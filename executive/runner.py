@@ -21,6 +21,7 @@ from py_trees.common import Status
 
 from .nodes import EXECUTIVE_NODES
 from .options import UserError, parse_option_values
+from .report import build_report
 from .plugins import KINDS, PluginError
 from .tree import NodeRegistry, TreeValidationError, default_registry, load_tree, validate_tree
 
@@ -67,7 +68,7 @@ def _plugin_options(args: argparse.Namespace) -> dict[str, dict[str, Any]]:
 
 
 # what a run and its plugins write under <out>/steps/ (the robot's pictures and grasp log too)
-STEP_RECORDS = ("plan_*.json", "current_*.json", "step_*.png", "*.jsonl")
+STEP_RECORDS = ("plan_*.json", "grasp_*.json", "current_*.json", "step_*.png", "*.jsonl")
 
 
 class RunReport:
@@ -86,6 +87,7 @@ class RunReport:
         self.events: list[dict] = []
         self.tree = None  # set once loaded: the report reads finished nodes' replies
         self.plans = 0
+        self.grasps = 0
         self.grasp_seconds = 0.0  # simulated (or real) execution time the robot reported
         self._log = None
         if out is not None:
@@ -116,6 +118,14 @@ class RunReport:
         reply = getattr(node, "last_reply", None)
         if node_id == "ExecuteGrasp" and reply is not None:
             self.grasp_seconds += float(reply.duration_s)
+            if self.out is not None:
+                # each grasp with its result, beside the plan it executed (the report's steps)
+                self.grasps += 1
+                step = node.get_input("plan").first
+                record = {"step": self.grasps, "plan": self.plans, "t": round(time.monotonic() - self.started, 3),
+                          "object": step.object,
+                          "destination": step.destination, "carries": list(step.carries), "result": reply.to_dict()}
+                (self.out / "steps" / f"grasp_{self.grasps:03d}.json").write_text(json.dumps(record))
         if node_id == "Plan" and status == "SUCCESS" and reply is not None and self.out is not None:
             # The plan of each step with the scene it was made for (the paper's Fig. 7 data);
             # current_*.json are what a robot plugin's own step pictures draw beside its grasp.
@@ -136,6 +146,7 @@ class RunReport:
         (self.out / "summary.json").write_text(json.dumps(summary, indent=2, default=str))
         rows = "\n".join(f"| {k} | {v} |" for k, v in summary.items() if not isinstance(v, (dict, list)))
         (self.out / "summary.md").write_text(f"# Run summary\n\n| field | value |\n|---|---|\n{rows}\n")
+        build_report(self.out)
 
 
 class _StopSignals:
