@@ -251,12 +251,13 @@ def ideal_grasps(planner: PlannerPlugin, truth, targets) -> int:
 
 
 def run_episode(bus: EpisodeBus, system: str, task: str, targets, seed: int, max_grasps: int,
-                timeout_s: float = 900.0, spec: Any = None) -> dict:
+                timeout_s: float = 900.0, spec: Any = None, report_dir: Path | None = None) -> dict:
     """One closed-loop episode of the task tree over the bus with ``system``; returns its record.
 
     ``targets``: true ids, for the success check; ``spec``: what the tree is told (default the ids;
-    category names for a perception with its own numbering)."""
-    from executive.runner import executive_registry
+    category names for a perception with its own numbering); ``report_dir``: the episode's own run
+    report there (tree log, plans, grasps, ``index.html``), as ``executive run --out`` writes it."""
+    from executive.runner import RunReport, executive_registry
     from executive.tree import load_tree
 
     robot = bus.robot
@@ -264,7 +265,11 @@ def run_episode(bus: EpisodeBus, system: str, task: str, targets, seed: int, max
     tree_path = TREES_DIR / TASK_TREES[task]
     inputs = {"targets": targets if spec is None else spec, "seed": seed, "max_grasps": max_grasps}
     started = time.monotonic()
-    tree = load_tree(str(tree_path), executive_registry(), context={"plugins": bus.plugins}, inputs=inputs)
+    report = RunReport(report_dir, progress=None) if report_dir is not None else None
+    tree = load_tree(str(tree_path), executive_registry(), context={"plugins": bus.plugins}, inputs=inputs,
+                     status_listener=report.status_change if report is not None else None)
+    if report is not None:
+        report.tree = tree
     status = tree.tick_until_done(period_s=0.005, timeout_s=timeout_s)
     grasps = tree.blackboard.get("grasps", None)
     failures = [f"{node}: {reason}" for node, reason in tree.failures]
@@ -277,6 +282,12 @@ def run_episode(bus: EpisodeBus, system: str, task: str, targets, seed: int, max
     left = {robot.object_name(t): [round(float(v), 3) for v in robot.object_position(t)]
             for t in truth_ids if t not in placed}
     perception, planner = bus.systems[system]
+    if report is not None:
+        report.finish({"tree": str(tree_path.relative_to(TREES_DIR.parent)), "status": status.name,
+                       "ticks": tree.tick_count, "wall_s": round(wall, 3), "grasps": grasps,
+                       "grasp_seconds": round(report.grasp_seconds, 3), "scene_seed": seed, "task": task,
+                       "system": system, "privileged_plugins": ["perception"] if perception in bus.privileged else [],
+                       "failures": failures})
     return {
         "task": task, "planner": system, "perception": perception, "planner_plugin": planner,
         "seed": seed, "targets": targets if spec is None else spec, "target_ids": truth_ids,
@@ -461,6 +472,30 @@ def _plot(path: Path, table: dict, planners, perception: str = "oracle") -> None
     plt.close(fig)
 
 
+def _write_index(out: Path, markdown: list[str], episodes: list[dict]) -> None:
+    """``OUT/index.html``: the table, its plot, and every episode with a link to its own page."""
+    import base64
+    import html
+
+    rows = []
+    for e in episodes:
+        name = f"scene{e['seed']:02d}_{e['task']}_{e['planner']}"
+        page = out / "episodes" / name / "index.html"
+        link = f'<a href="episodes/{html.escape(name)}/index.html">{html.escape(name)}</a>' if page.is_file() else html.escape(name)
+        verdict = "success" if e["success"] else f"FAILED ({failure_class(e)})"
+        rows.append(f"<tr><td>{link}</td><td>{verdict}</td><td>{e['grasps']}</td><td>{e['sim_s']}</td></tr>")
+    plot = out / "table3.png"
+    image = (f'<img src="data:image/png;base64,{base64.b64encode(plot.read_bytes()).decode()}" alt="table3">'
+             if plot.is_file() else "")
+    text = "\n".join(markdown)
+    page = ("<!DOCTYPE html><html><head><meta charset=\"utf-8\"><title>Table III</title><style>"
+            "body{font-family:sans-serif;margin:1.5em}td,th{border:1px solid #ccc;padding:2px 8px}"
+            "table{border-collapse:collapse}pre{white-space:pre-wrap}</style></head><body>"
+            f"<pre>{html.escape(text)}</pre>{image}<h2>Episodes</h2><table><tr><th>episode</th><th>result</th>"
+            f"<th>grasps</th><th>sim s</th></tr>{''.join(rows)}</table></body></html>\n")
+    (out / "index.html").write_text(page)
+
+
 class EvalEpisodes(Command):
     help = "closed-loop episodes on the simulated UR5e for ST, MT, TC and each planner (paper Table III)"
 
@@ -543,10 +578,13 @@ class EvalEpisodes(Command):
                 for task in tasks:
                     for planner in planners:
                         ideal = ideal_grasps(bus.switch.planners[systems[planner][1]], truth, chosen[task])
+                        report_dir = None
                         if args.step_reports:
-                            robot.set_report_dir(args.out / "episodes" / f"scene{seed:02d}_{task}_{planner}")
+                            report_dir = args.out / "episodes" / f"scene{seed:02d}_{task}_{planner}"
+                            robot.set_report_dir(report_dir)
                         spec = target_names(truth, chosen[task]) if by_name else None
-                        record = run_episode(bus, planner, task, chosen[task], seed, args.max_grasps, spec=spec)
+                        record = run_episode(bus, planner, task, chosen[task], seed, args.max_grasps, spec=spec,
+                                             report_dir=report_dir)
                         record["ideal_grasps"] = ideal
                         episodes.append(record)
                         print(f"[{time.monotonic() - started:7.1f} s] scene {seed} {task} {planner}: "
@@ -634,4 +672,5 @@ class EvalEpisodes(Command):
         (args.out / "table3.md").write_text("\n".join(lines) + "\n")
         if table:
             _plot(args.out / "table3.png", table, planners, perception_note)
+        _write_index(args.out, lines, episodes)
         print(json.dumps({"out": str(args.out), "table": table, "saving": saving, "wall_s": round(wall, 1)}))

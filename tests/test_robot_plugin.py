@@ -375,6 +375,9 @@ def test_episode_evaluation_on_one_scene(tmp_path):
         assert episode["ideal_grasps"] >= 1  # a target to fetch needs a grasp even with an ideal robot
         steps = tmp_path / "episodes" / f"scene00_ST_{episode['planner']}" / "steps"
         assert len(list(steps.glob("step_*.png"))) == episode["grasps"]
+        # each episode's own page, linked from the evaluation's page
+        assert (steps.parent / "index.html").is_file()
+        assert f'href="episodes/scene00_ST_{episode["planner"]}/index.html"' in (tmp_path / "index.html").read_text()
 
 
 def test_step_record_uses_the_perceived_scene_and_chain_the_executive_leaves(tmp_path):
