@@ -80,7 +80,7 @@ def main(argv=None) -> int:
         with tempfile.TemporaryDirectory() as tmp:
             split = Path(tmp) / "split"
             started = time.perf_counter()
-            cmd = [sys.executable, "-m", "plugins.robots.sapien_ur5e.dataset_commands", "make", "--scenes", str(args.scenes),
+            cmd = [sys.executable, "-m", "plugins.robots.sapien_ur5e.dataset.commands", "make", "--scenes", str(args.scenes),
                    "--objects", args.objects, "--views", str(args.views), "--seed", str(args.seed), "--out", str(split),
                    "--width", str(args.width), "--height", str(args.height), "--workers", str(args.workers), "--no-progress"]
             subprocess.run(cmd, cwd=REPO, check=True, stdout=subprocess.DEVNULL)

@@ -26,7 +26,7 @@ from plugins.planners.traversal import TraversalPlanner
 from plugins.robots.sapien_ur5e import CAPABILITIES_FILE as UR5E_CAPABILITIES
 from experiments.episode_table import _percent_saved, ideal_grasps, table3_scenes
 from plugins.robots.sapien_ur5e.robot_plugin import SapienUR5eRobot
-from plugins.robots.sapien_ur5e.scene_sampler import SCENE_SETS
+from plugins.robots.sapien_ur5e.world.scene_sampler import SCENE_SETS
 
 TASKS = ("ST", "MT", "TC")
 

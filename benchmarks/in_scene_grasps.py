@@ -24,9 +24,9 @@ import time
 from pathlib import Path
 
 from executive.messages import GraspAction, SceneSpec
-from plugins.robots.sapien_ur5e.dataset_commands import parse_range
+from plugins.robots.sapien_ur5e.dataset.commands import parse_range
 from plugins.robots.sapien_ur5e.robot_plugin import SapienUR5eRobot
-from plugins.robots.sapien_ur5e.scene_sampler import SCENE_SETS
+from plugins.robots.sapien_ur5e.world.scene_sampler import SCENE_SETS
 
 
 def main() -> int:

@@ -25,7 +25,7 @@ def main(argv=None) -> int:
 
     import gymnasium as gym
 
-    import plugins.robots.sapien_ur5e.dining_table_env  # noqa: F401  (registers the env)
+    import plugins.robots.sapien_ur5e.world.dining_table_env  # noqa: F401  (registers the env)
     from plugins.robots.sapien_ur5e import ur5e_agent as ua
     from plugins.robots.sapien_ur5e.motion import MotionPlanner, actuate_gripper, execute_trajectory
 

@@ -326,7 +326,7 @@ class EvalEpisodes(Command):
                   file=sys.stderr)
             return 2
         # checked here, not by the parser: the scene sampler (scipy) stays out of every CLI start
-        from plugins.robots.sapien_ur5e.scene_sampler import SCENE_SETS
+        from plugins.robots.sapien_ur5e.world.scene_sampler import SCENE_SETS
 
         if args.scene_set not in SCENE_SETS:
             print(f"error: unknown scene set {args.scene_set!r} (one of {', '.join(SCENE_SETS)})", file=sys.stderr)

@@ -112,7 +112,7 @@ def carry_plan(supporter: str, kind: str, seed: int, x_range=(-0.15, 0.1), y_ran
     """The setup ``(supporter, kind)`` of :data:`CARRY_SETUPS` at a seeded place and heading."""
     import numpy as np
 
-    from plugins.robots.sapien_ur5e.scene_sampler import pattern_plan
+    from plugins.robots.sapien_ur5e.world.scene_sampler import pattern_plan
 
     pattern, children = CARRY_SETUPS[(supporter, kind)]
     rng = np.random.default_rng(seed)
@@ -409,7 +409,7 @@ class CalibrateGrasps(Command):
                                  "which `executive run` hands to the planner")
 
     def run(self, args: argparse.Namespace) -> int:
-        from plugins.robots.sapien_ur5e.tableware import CATEGORIES
+        from plugins.robots.sapien_ur5e.world.tableware import CATEGORIES
 
         categories = CATEGORIES if not args.categories else tuple(c.strip() for c in args.categories.split(",") if c.strip())
         unknown = [c for c in categories if c not in CATEGORIES]

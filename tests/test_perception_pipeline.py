@@ -7,7 +7,7 @@ import torch
 
 from plugins.perception.learned.commands import TrainPerceptionCommand
 from plugins.perception.learned.training import TrainConfig, batch_indices, learning_rate
-from plugins.robots.sapien_ur5e.dataset_commands import DatasetMakeCommand
+from plugins.robots.sapien_ur5e.dataset.commands import DatasetMakeCommand
 
 from tests.conftest import run_command as _run
 

@@ -31,7 +31,7 @@ def env():
     # one renderer per process: SAPIEN renders on a single device, so every
     # test here shares the env instead of building bare scenes beside it
     gym = pytest.importorskip("gymnasium")
-    import plugins.robots.sapien_ur5e.dining_table_env  # noqa: F401  (registers the env)
+    import plugins.robots.sapien_ur5e.world.dining_table_env  # noqa: F401  (registers the env)
 
     env = gym.make("DiningTable-v1", robot_uids=ua.AGENT_UID, sim_backend="cpu", render_backend="cpu", obs_mode="none",
                    num_objects=(1, 1), settle_time=0.5)

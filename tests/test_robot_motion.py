@@ -108,7 +108,7 @@ def test_planning_into_the_table_fails(planner):
 @pytest.fixture(scope="module")
 def env():
     gym = pytest.importorskip("gymnasium")
-    import plugins.robots.sapien_ur5e.dining_table_env  # noqa: F401
+    import plugins.robots.sapien_ur5e.world.dining_table_env  # noqa: F401
 
     env = gym.make("DiningTable-v1", robot_uids=ua.AGENT_UID, sim_backend="cpu", render_backend="cpu", obs_mode="none",
                    num_objects=(1, 1), settle_time=0.3)

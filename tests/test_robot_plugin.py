@@ -61,7 +61,7 @@ def test_a_reset_draws_from_its_scene_set_and_the_choice_does_not_stick(robot):
 def test_a_robot_made_for_the_paper_scene_set_resets_to_it_without_options():
     # the task trees reset the robot with a seed only: the set must be the robot's own option
     from plugins.robots.sapien_ur5e.robot_plugin import SapienUR5eRobot
-    from plugins.robots.sapien_ur5e.scene_sampler import SCENE_SETS
+    from plugins.robots.sapien_ur5e.world.scene_sampler import SCENE_SETS
 
     robot = SapienUR5eRobot(objects="3-6", image_width=64, image_height=48, camera_noise=False, scene_set="paper")
     try:
@@ -170,7 +170,7 @@ def test_calibration_file_has_measured_carry_rates_and_no_hand_chosen_value(tmp_
     assert capabilities.carry("plate", "mug") == 0.5 and capabilities.carry("apple") == 0.5
     assert capabilities.grasp("plate") == 0.75
     from experiments import grasp_calibration as calibration
-    from plugins.robots.sapien_ur5e import tableware
+    from plugins.robots.sapien_ur5e.world import tableware
 
     assert calibration.CUTLERY == tableware.CUTLERY and set(calibration.FRUIT) <= set(tableware.FRUIT)
     for (supporter, kind), (_, children) in CARRY_SETUPS.items():

@@ -5,14 +5,14 @@ import json
 import numpy as np
 import pytest
 
-from plugins.robots.sapien_ur5e.dataset_commands import (
+from plugins.robots.sapien_ur5e.dataset.commands import (
     DatasetCheckCommand,
     DatasetMakeCommand,
     DatasetShowCommand,
     DatasetStatsCommand,
     split_statistics,
 )
-from plugins.robots.sapien_ur5e.dataset_writer import finished_scenes, scene_record_path
+from plugins.robots.sapien_ur5e.dataset.writer import finished_scenes, scene_record_path
 
 from tests.conftest import run_command as _run
 

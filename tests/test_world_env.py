@@ -4,9 +4,9 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from plugins.robots.sapien_ur5e import dining_table_env as world
-from plugins.robots.sapien_ur5e.dataset_writer import settle_checks
-from plugins.robots.sapien_ur5e.rendering import object_views, render_view, sample_view_poses
+from plugins.robots.sapien_ur5e.world import dining_table_env as world
+from plugins.robots.sapien_ur5e.dataset.writer import settle_checks
+from plugins.robots.sapien_ur5e.world.rendering import object_views, render_view, sample_view_poses
 
 
 @pytest.fixture(scope="module")

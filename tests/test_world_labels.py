@@ -5,10 +5,10 @@ import numpy as np
 import pytest
 
 from executive.messages import PAIR_CLASSES, SceneGraph
-from plugins.robots.sapien_ur5e import dining_table_env as world
-from plugins.robots.sapien_ur5e import scene_sampler as ss
-from plugins.robots.sapien_ur5e.physics_labels import label_scene, retest_stable
-from plugins.robots.sapien_ur5e.tableware import make_object
+from plugins.robots.sapien_ur5e.world import dining_table_env as world
+from plugins.robots.sapien_ur5e.world import scene_sampler as ss
+from plugins.robots.sapien_ur5e.world.physics_labels import label_scene, retest_stable
+from plugins.robots.sapien_ur5e.world.tableware import make_object
 
 
 @pytest.fixture(scope="module")

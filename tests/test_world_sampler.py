@@ -5,8 +5,8 @@ from collections import Counter
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from plugins.robots.sapien_ur5e.scene_sampler import PATTERNS, SceneSamplerConfig, rest_height_inside, sample_scene
-from plugins.robots.sapien_ur5e.tableware import make_object
+from plugins.robots.sapien_ur5e.world.scene_sampler import PATTERNS, SceneSamplerConfig, rest_height_inside, sample_scene
+from plugins.robots.sapien_ur5e.world.tableware import make_object
 
 
 def test_object_count_is_the_parameter():
@@ -79,7 +79,7 @@ def test_clutter_can_be_forced_and_starts_without_overlap():
 
 def test_the_paper_scene_set_stacks_bowls_mugs_cutlery_and_fruit():
     # the paper's robot scenes (its Fig. 8): bowls, mugs, tableware and fruit, stacked in order
-    from plugins.robots.sapien_ur5e.scene_sampler import SCENE_SETS
+    from plugins.robots.sapien_ur5e.world.scene_sampler import SCENE_SETS
 
     paper = SCENE_SETS["paper"]
     config = SceneSamplerConfig(num_objects=(3, 6), clutter_probability=0.0, **paper)

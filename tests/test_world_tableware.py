@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy.spatial import ConvexHull
 
-from plugins.robots.sapien_ur5e.tableware import CATEGORIES, CONTAINERS, make_object
+from plugins.robots.sapien_ur5e.world.tableware import CATEGORIES, CONTAINERS, make_object
 
 REQUIRED = ("plate", "bowl", "mug", "cup", "spoon", "fork", "knife", "apple", "banana", "orange", "lemon", "pear")
 

@@ -1,14 +1,11 @@
 """The simulated UR5e robot and its dining-table world (SAPIEN 3 / ManiSkill 3).
 
-World parts (no robot needed):
-
-- :mod:`.tableware`: 15 procedural categories of tableware and fruit
-- :mod:`.scene_sampler`: scene plans (Poisson-disk containers, stacking patterns, clutter)
-- :mod:`.dining_table_env`: the ``DiningTable-v1`` ManiSkill env (``robot_uids="none"`` by default)
-- :mod:`.physics_labels`: REGRAD removal test (support) and lift test (stable / weak)
-- :mod:`.rendering`: RGB, depth (mm) and segmentation views with camera parameters
-- :mod:`.dataset_writer`, :mod:`.dataset`, :mod:`.dataset_commands`: the COCO-style
-  dataset on disk, its torch Dataset and the ``executive dataset`` commands
+- :mod:`.world`: the dining table without a robot (tableware, scene plans, the ``DiningTable-v1``
+  env, physics labels, rendering)
+- :mod:`.dataset`: the COCO-style dataset generated from the world and the ``executive dataset``
+  commands (no robot)
+- the robot: :mod:`.robot_plugin` (the plugin), :mod:`.robot_world` (the table with the arm and
+  the drop-off bins), :mod:`.ur5e_agent`, :mod:`.motion`, the grasp generators
 
 Submodules are imported on demand: importing this package loads no simulator.
 """

@@ -36,7 +36,7 @@ from typing import Sequence
 import numpy as np
 
 from .rotations import matrix_to_quat, quat_to_matrix, yaw_matrix
-from .tableware import CUTLERY, MAX_OBJECT_HEIGHT
+from .world.tableware import CUTLERY, MAX_OBJECT_HEIGHT
 
 __all__ = [
     "GraspPose",

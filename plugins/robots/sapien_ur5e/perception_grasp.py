@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .tableware import CATEGORIES, CUTLERY, MAX_OBJECT_HEIGHT
+from .world.tableware import CATEGORIES, CUTLERY, MAX_OBJECT_HEIGHT
 
 __all__ = ["GraspCandidate", "GraspError", "object_points", "grasp_candidates", "refine_box", "SIDE_GRASP", "RIM_GRASP"]
 

@@ -117,7 +117,7 @@ def _category_list(value: Any) -> list[str]:
 
 def _scene_set(name: str) -> dict:
     """The scene sampler's set ``name`` (categories, pattern weights), or a clear error."""
-    from .scene_sampler import SCENE_SETS
+    from .world.scene_sampler import SCENE_SETS
 
     if name not in SCENE_SETS:
         raise PluginError(f"unknown scene_set {name!r} (one of {', '.join(SCENE_SETS)})")
@@ -139,7 +139,7 @@ def _varied(candidate, category: str, attempt: int):
     import dataclasses
 
     from .perception_grasp import PAD_HALF_LENGTH
-    from .tableware import CUTLERY
+    from .world.tableware import CUTLERY
 
     key = "cutlery" if category in CUTLERY and candidate.kind == "top_down" else candidate.kind
     variations = RETRY_VARIATIONS.get(key)
@@ -255,8 +255,8 @@ class SapienUR5eRobot(RobotPlugin):
         return self._env
 
     def reset(self, spec: SceneSpec) -> None:
-        from .scene_sampler import SceneSamplerConfig
-        from .tableware import CATEGORIES
+        from .world.scene_sampler import SceneSamplerConfig
+        from .world.tableware import CATEGORIES
 
         if self._env is None:
             self._make_env()
@@ -298,7 +298,7 @@ class SapienUR5eRobot(RobotPlugin):
 
     def _plan_including(self, seed: int, include: list[str]):
         """The first scene plan, from ``seed`` on through derived seeds, that has every ``include`` category."""
-        from .scene_sampler import sample_scene
+        from .world.scene_sampler import sample_scene
 
         config = self._env.sampler_config
         unknown = [c for c in include if c not in config.categories]
@@ -368,7 +368,7 @@ class SapienUR5eRobot(RobotPlugin):
         return None if self._wide_qpos is False else self._wide_qpos
 
     def _capture(self):
-        from .rendering import capture_view
+        from .world.rendering import capture_view
 
         view = capture_view(self.env, self.env._sensors["wrist_camera"])
         return view.rgb, view.depth_mm, view.segmentation, view.intrinsics, view.camera_pose
@@ -449,7 +449,7 @@ class SapienUR5eRobot(RobotPlugin):
     # ------------------------------------------------------------------ ground truth (privileged)
     def _physics_labels(self):
         if self._labels is None:
-            from .physics_labels import label_scene
+            from .world.physics_labels import label_scene
 
             self._labels = label_scene(self.env)
         return self._labels
@@ -521,7 +521,7 @@ class SapienUR5eRobot(RobotPlugin):
         from .motion import PlanningError
         from .perception_grasp import GraspError
         from .robot_world import AREAS
-        from .tableware import CUTLERY
+        from .world.tableware import CUTLERY
 
         started = self._sim_time
         detail: dict = {"action": action.to_dict()}
@@ -644,7 +644,7 @@ class SapienUR5eRobot(RobotPlugin):
         lying on its side), and then the side grasp is the one that holds.
         """
         from .perception_grasp import SIDE_GRASP, GraspCandidate, GraspError, grasp_candidates, refine_box
-        from .tableware import CATEGORIES, CUTLERY
+        from .world.tableware import CATEGORIES, CUTLERY
 
         if action.category not in CATEGORIES:
             raise GraspError(f"unknown category {action.category!r}: no grasp strategy (known: {', '.join(CATEGORIES)})")

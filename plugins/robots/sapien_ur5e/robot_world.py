@@ -16,9 +16,9 @@ import sapien.physx as physx
 from mani_skill.utils.registration import register_env
 
 from . import ur5e_agent  # noqa: F401  (registers the agent uid)
-from .dining_table_env import TABLE_HALF_SIZE, DiningTableEnv
-from .scene_sampler import PlacedObject, ScenePlan
-from .tableware import CUTLERY, make_object
+from .world.dining_table_env import TABLE_HALF_SIZE, DiningTableEnv
+from .world.scene_sampler import PlacedObject, ScenePlan
+from .world.tableware import CUTLERY, make_object
 
 __all__ = ["ROBOT_ENV_ID", "AREAS", "BIN_HALF_SIZE", "BIN_TOP_Z", "DiningTableUR5eEnv", "isolated_plan", "area_of"]
 

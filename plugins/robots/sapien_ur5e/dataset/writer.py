@@ -34,8 +34,8 @@ import numpy as np
 
 from executive.messages import PAIR_CLASSES
 
-from .physics_labels import LabelConfig, SupportLabels, label_scene
-from .tableware import CATEGORIES
+from ..world.physics_labels import LabelConfig, SupportLabels, label_scene
+from ..world.tableware import CATEGORIES
 
 __all__ = [
     "GenerationConfig",
@@ -159,8 +159,8 @@ class SceneGenerator:
     def __init__(self, config: GenerationConfig):
         import gymnasium as gym
 
-        from . import dining_table_env  # noqa: F401  (registers the env)
-        from .ur5e_agent import CAMERA_INTRINSICS
+        from ..world import dining_table_env  # noqa: F401  (registers the env)
+        from ..ur5e_agent import CAMERA_INTRINSICS
 
         if config.camera not in CAMERA_PROFILES:
             raise ValueError(f"unknown camera profile {config.camera!r} (one of {', '.join(CAMERA_PROFILES)})")
@@ -195,7 +195,7 @@ class SceneGenerator:
 
     def generate(self, index: int) -> tuple[dict, list]:
         """Settle, label and render scene ``index``; returns its record and its images."""
-        from .rendering import object_views, render_view, sample_view_poses, wrist_view_poses
+        from ..world.rendering import object_views, render_view, sample_view_poses, wrist_view_poses
 
         from pycocotools import mask as mask_utils
 

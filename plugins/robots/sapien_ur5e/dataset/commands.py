@@ -1,7 +1,7 @@
 """``executive dataset make | show | stats | check``: generate and inspect dining-table splits.
 
 Each class is an :class:`executive.plugins.Command` (registered as entry points
-``dataset.make`` and so on); ``python -m plugins.robots.sapien_ur5e.dataset_commands
+``dataset.make`` and so on); ``python -m plugins.robots.sapien_ur5e.dataset.commands
 make ...`` runs them without the entry points.
 """
 
@@ -39,7 +39,7 @@ def parse_range(text: str, minimum: int = 1) -> tuple[int, int]:
 
 def _generation_worker(config_dict: dict, out: str, tasks, results) -> None:
     """One process, one env: take scene indices until the sentinel, write each scene, report."""
-    from .dataset_writer import GenerationConfig, SceneGenerator
+    from .writer import GenerationConfig, SceneGenerator
 
     generator = SceneGenerator(GenerationConfig.from_dict(config_dict))
     try:
@@ -77,7 +77,7 @@ class DatasetMakeCommand(Command):
     def run(self, args: argparse.Namespace) -> int:
         from tqdm import tqdm
 
-        from .dataset_writer import GenerationConfig, assemble_coco, finished_scenes, write_json_atomic
+        from .writer import GenerationConfig, assemble_coco, finished_scenes, write_json_atomic
 
         out: Path = args.out
         try:
@@ -86,7 +86,7 @@ class DatasetMakeCommand(Command):
             print(f"error: cannot create {out}: {exc.strerror}", file=sys.stderr)
             return 2
         if args.camera == "wrist":
-            from .ur5e_agent import CAMERA_HEIGHT, CAMERA_WIDTH
+            from ..ur5e_agent import CAMERA_HEIGHT, CAMERA_WIDTH
 
             if (args.width or CAMERA_WIDTH, args.height or CAMERA_HEIGHT) != (CAMERA_WIDTH, CAMERA_HEIGHT):
                 print(f"error: --camera wrist renders at the wrist camera's {CAMERA_WIDTH}x{CAMERA_HEIGHT}", file=sys.stderr)
@@ -352,8 +352,8 @@ def check_split(split_dir: Path, scenes: int | None = None, lift_height: float =
     re-tested from another lift height."""
     from executive.messages import MessageError, SceneGraph
 
-    from .dataset_writer import GenerationConfig, SceneGenerator, labels_of_record
-    from .physics_labels import retest_stable
+    from .writer import GenerationConfig, SceneGenerator, labels_of_record
+    from ..world.physics_labels import retest_stable
 
     split_dir = Path(split_dir)
     data = json.loads((split_dir / "annotations.json").read_text())
