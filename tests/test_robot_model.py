@@ -12,6 +12,7 @@ torch = pytest.importorskip("torch")
 pytest.importorskip("mani_skill")
 
 from plugins.robots.sapien_ur5e import ur5e_agent as ua  # noqa: E402
+from plugins.robots.sapien_ur5e.world import wrist_view  # noqa: E402
 
 # UR5e DH (d, a, alpha), from Universal Robots' published kinematics
 UR5E_DH = [(0.1625, 0.0, math.pi / 2), (0.0, -0.425, 0.0), (0.0, -0.3922, 0.0),
@@ -103,6 +104,6 @@ def test_agent_in_the_dining_table_env_has_rest_pose_and_wrist_camera(env):
     assert np.allclose(agent.arm_qpos(), ua.REST_QPOS[:6], atol=1e-4)
     assert agent.gripper_opening() == pytest.approx(0.140, abs=1e-4)
     camera = env._sensors["wrist_camera"]
-    assert np.allclose(camera.camera.get_intrinsic_matrix()[0].numpy(), ua.CAMERA_INTRINSICS)
+    assert np.allclose(camera.camera.get_intrinsic_matrix()[0].numpy(), wrist_view.CAMERA_INTRINSICS)
     eye = agent.robot.links_map[ua.CAMERA_LINK].pose.p[0].numpy()
-    assert np.allclose(eye, ua.REST_CAMERA_EYE, atol=0.01)
+    assert np.allclose(eye, wrist_view.REST_CAMERA_EYE, atol=0.01)

@@ -232,7 +232,7 @@ def test_grasp_of_empty_table_fails_and_moves_nothing(robot):
 
 
 def test_a_second_look_without_a_grasp_looks_wider_and_a_grasp_brings_the_usual_look_back(robot):
-    from plugins.robots.sapien_ur5e.ur5e_agent import WIDE_LOOK_BACK
+    from plugins.robots.sapien_ur5e.world.wrist_view import WIDE_LOOK_BACK
 
     robot.reset(SceneSpec(seed=3))
     usual = robot.observe().camera_pose

@@ -353,7 +353,7 @@ class SapienUR5eRobot(RobotPlugin):
         """
         if self._wide_qpos is None:
             from .rotations import matrix_to_quat, quat_to_matrix
-            from .ur5e_agent import WIDE_LOOK_BACK
+            from .world.wrist_view import WIDE_LOOK_BACK
 
             planner = self._motion_planner()
             p, q = planner.fk(self.env.agent.arm_qpos())

@@ -43,6 +43,8 @@ from mani_skill.agents.registration import register_agent
 from mani_skill.sensors.camera import CameraConfig
 from mani_skill.utils import sapien_utils
 
+from .world.wrist_view import CAMERA_FAR, CAMERA_HEIGHT, CAMERA_INTRINSICS, CAMERA_NEAR, CAMERA_WIDTH
+
 __all__ = [
     "UR5e2F140",
     "AGENT_UID",
@@ -58,12 +60,6 @@ __all__ = [
     "JOINT_VELOCITY_LIMITS",
     "JOINT_ACCELERATION_LIMITS",
     "GRIPPER_MAX_OPENING",
-    "CAMERA_WIDTH",
-    "CAMERA_HEIGHT",
-    "CAMERA_INTRINSICS",
-    "REST_CAMERA_EYE",
-    "REST_CAMERA_TARGET",
-    "WIDE_LOOK_BACK",
 ]
 
 AGENT_UID = "ur5e_2f140"
@@ -89,21 +85,7 @@ GRIPPER_MAX_OPENING = 0.140  # metres between the pads
 GRIPPER_SPEED = 0.15  # m/s per jaw (2F-140: 30-250 mm/s closing speed)
 GRIPPER_FORCE = 60.0  # N per jaw (2F-140: 10-125 N grip force)
 
-# D435i colour stream at 640 x 480: fx = fy ~ 615 px, i.e. 42.6 deg vertical
-# and 55 deg horizontal (the published 69 x 42 deg is the 16:9 full frame).
-# Depth is rendered aligned to colour, as `rs-align` delivers it.
-CAMERA_WIDTH, CAMERA_HEIGHT = 640, 480
-CAMERA_FX = CAMERA_FY = 615.0
-CAMERA_INTRINSICS = np.array([[CAMERA_FX, 0.0, CAMERA_WIDTH / 2], [0.0, CAMERA_FY, CAMERA_HEIGHT / 2], [0.0, 0.0, 1.0]])
-CAMERA_NEAR, CAMERA_FAR = 0.1, 10.0  # D435i ideal range is 0.3-3 m; the renderer clips only
-
-# The rest keyframe is the observation pose: the wrist camera at
-# REST_CAMERA_EYE looking at REST_CAMERA_TARGET (world frame, robot base at
-# the dining table's ROBOT_BASE_POSE, x = -0.62).  The camera sits beside the
-# flange, so the arm cannot put it closer above the table edge.
-REST_CAMERA_EYE = (-0.22, 0.0, 0.62)
-REST_CAMERA_TARGET = (0.03, 0.0, 0.0)
-WIDE_LOOK_BACK = 0.25  # m: the wide second look's camera, this much further back along the usual view
+# the rest keyframe: the observation pose, the wrist camera at world.wrist_view.REST_CAMERA_EYE
 REST_QPOS = np.array([2.650, -2.054, 1.599, -1.457, -1.393, 1.110, 0.07, 0.07])
 
 

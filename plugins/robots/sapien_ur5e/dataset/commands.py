@@ -17,7 +17,12 @@ import time
 from collections import Counter
 from pathlib import Path
 
+from tqdm import tqdm
+
+from executive.messages import MessageError, SceneGraph
 from executive.plugins import Command
+
+from ..world.wrist_view import CAMERA_HEIGHT, CAMERA_WIDTH
 
 __all__ = ["DatasetMakeCommand", "DatasetShowCommand", "DatasetStatsCommand", "DatasetCheckCommand", "main"]
 
@@ -39,7 +44,7 @@ def parse_range(text: str, minimum: int = 1) -> tuple[int, int]:
 
 def _generation_worker(config_dict: dict, out: str, tasks, results) -> None:
     """One process, one env: take scene indices until the sentinel, write each scene, report."""
-    from .writer import GenerationConfig, SceneGenerator
+    from .writer import GenerationConfig, SceneGenerator  # SAPIEN: loaded by the work, not at every CLI start
 
     generator = SceneGenerator(GenerationConfig.from_dict(config_dict))
     try:
@@ -75,8 +80,7 @@ class DatasetMakeCommand(Command):
         parser.add_argument("--no-progress", action="store_true", help="no progress bar (logs)")
 
     def run(self, args: argparse.Namespace) -> int:
-        from tqdm import tqdm
-
+        # the writer loads SAPIEN: imported when the command runs, not at every CLI start
         from .writer import GenerationConfig, assemble_coco, finished_scenes, write_json_atomic
 
         out: Path = args.out
@@ -86,8 +90,6 @@ class DatasetMakeCommand(Command):
             print(f"error: cannot create {out}: {exc.strerror}", file=sys.stderr)
             return 2
         if args.camera == "wrist":
-            from ..ur5e_agent import CAMERA_HEIGHT, CAMERA_WIDTH
-
             if (args.width or CAMERA_WIDTH, args.height or CAMERA_HEIGHT) != (CAMERA_WIDTH, CAMERA_HEIGHT):
                 print(f"error: --camera wrist renders at the wrist camera's {CAMERA_WIDTH}x{CAMERA_HEIGHT}", file=sys.stderr)
                 return 2
@@ -218,6 +220,7 @@ class DatasetShowCommand(Command):
         parser.add_argument("--out", type=Path, required=True, help="PNG to write")
 
     def run(self, args: argparse.Namespace) -> int:
+        # OpenCV and matplotlib load when a split is drawn, not at every CLI start
         import cv2
         import matplotlib
 
@@ -350,10 +353,9 @@ def check_split(split_dir: Path, scenes: int | None = None, lift_height: float =
     """Label-quality checks: boxes inside images, acyclic SRTs, nothing below the table,
     and (re-simulating up to ``scenes`` scenes from their seeds) every stable relation
     re-tested from another lift height."""
-    from executive.messages import MessageError, SceneGraph
-
-    from .writer import GenerationConfig, SceneGenerator, labels_of_record
+    # SAPIEN (the writer, the lift test): imported when a split is checked, not at every CLI start
     from ..world.physics_labels import retest_stable
+    from .writer import GenerationConfig, SceneGenerator, labels_of_record
 
     split_dir = Path(split_dir)
     data = json.loads((split_dir / "annotations.json").read_text())

@@ -30,12 +30,18 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import cv2
+import gymnasium as gym
 import numpy as np
+from pycocotools import mask as mask_utils
+from scipy.spatial.transform import Rotation
 
 from executive.messages import PAIR_CLASSES
 
+from ..world import dining_table_env
 from ..world.physics_labels import LabelConfig, SupportLabels, label_scene
+from ..world.rendering import object_views, render_view, sample_view_poses, wrist_view_poses
 from ..world.tableware import CATEGORIES
+from ..world.wrist_view import CAMERA_INTRINSICS
 
 __all__ = [
     "GenerationConfig",
@@ -50,6 +56,7 @@ __all__ = [
 ]
 
 CAMERA_PROFILES = ("dataset", "wrist")
+# COCO category ids: 1-based, in tableware.CATEGORIES order; trained detector weights depend on them
 CATEGORY_IDS = {name: k + 1 for k, name in enumerate(CATEGORIES)}
 
 
@@ -120,8 +127,6 @@ def _write_png_atomic(path: Path, image: np.ndarray) -> None:
 
 def _pose7(matrix: np.ndarray) -> list[float]:
     """[x, y, z, qw, qx, qy, qz] of a 4x4 transform."""
-    from scipy.spatial.transform import Rotation
-
     x, y, z, w = Rotation.from_matrix(matrix[:3, :3]).as_quat()
     return [float(v) for v in (*matrix[:3, 3], w, x, y, z)]
 
@@ -157,11 +162,6 @@ class SceneGenerator:
     """One env, reused for every scene a worker generates."""
 
     def __init__(self, config: GenerationConfig):
-        import gymnasium as gym
-
-        from ..world import dining_table_env  # noqa: F401  (registers the env)
-        from ..ur5e_agent import CAMERA_INTRINSICS
-
         if config.camera not in CAMERA_PROFILES:
             raise ValueError(f"unknown camera profile {config.camera!r} (one of {', '.join(CAMERA_PROFILES)})")
         self.config = config
@@ -195,10 +195,6 @@ class SceneGenerator:
 
     def generate(self, index: int) -> tuple[dict, list]:
         """Settle, label and render scene ``index``; returns its record and its images."""
-        from ..world.rendering import object_views, render_view, sample_view_poses, wrist_view_poses
-
-        from pycocotools import mask as mask_utils
-
         env = self.world
         t0 = time.perf_counter()
         seed, checks, attempt = self.settle_scene(index)

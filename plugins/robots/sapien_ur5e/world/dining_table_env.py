@@ -42,7 +42,8 @@ from mani_skill.utils.registration import register_env
 from mani_skill.utils.structs.types import SceneConfig, SimConfig
 
 from .scene_sampler import ScenePlan, SceneSamplerConfig, sample_scene
-from .tableware import CATEGORIES, FRUIT, build_actor
+from .actors import build_actor
+from .tableware import CATEGORIES, FRUIT
 
 __all__ = ["DiningTableEnv", "ENV_ID", "TABLE_HALF_SIZE", "OBSERVATION_EYE", "OBSERVATION_TARGET", "ROBOT_BASE_POSE"]
 

@@ -26,7 +26,7 @@ import sapien
 from mani_skill.utils import sapien_utils
 
 from .dining_table_env import OBSERVATION_EYE, OBSERVATION_TARGET
-from ..ur5e_agent import REST_CAMERA_EYE, REST_CAMERA_TARGET, WIDE_LOOK_BACK
+from .wrist_view import REST_CAMERA_EYE, REST_CAMERA_TARGET, WIDE_LOOK_BACK
 
 __all__ = ["View", "ObjectView", "observation_pose", "sample_view_poses", "wrist_view_poses", "render_view", "capture_view", "object_views"]
 
