@@ -143,7 +143,8 @@ def measure_carry(setups, trials: int, seed: int, image_size=(640, 480), progres
     outcomes, and the same per kind of child (``kinds``: ``{kind: {..., "children": categories}}``)."""
     from executive.messages import GraspAction
 
-    from plugins.robots.sapien_ur5e.robot_plugin import ONLY_LOAD_LIFTED, SapienUR5eRobot
+    from plugins.robots.sapien_ur5e.outcome import ONLY_LOAD_LIFTED
+    from plugins.robots.sapien_ur5e.robot_plugin import SapienUR5eRobot
 
     robot = SapienUR5eRobot(objects=2, image_width=image_size[0], image_height=image_size[1], seed=seed)
     results: dict = {}

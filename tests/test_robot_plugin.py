@@ -30,7 +30,8 @@ def robot():
 
 
 def test_options_are_checked():
-    from plugins.robots.sapien_ur5e.robot_plugin import SapienUR5eRobot, parse_object_range
+    from plugins.robots.sapien_ur5e.robot_plugin import SapienUR5eRobot
+    from plugins.robots.sapien_ur5e.scene_options import parse_object_range
 
     assert parse_object_range("3-6") == (3, 6)
     assert parse_object_range(4) == (4, 4)
@@ -40,6 +41,8 @@ def test_options_are_checked():
         SapienUR5eRobot(image_width=2)
     with pytest.raises(PluginError, match="scene_set"):
         SapienUR5eRobot(scene_set="kitchen")
+    with pytest.raises(PluginError, match="grasp_planner"):
+        SapienUR5eRobot(grasp_planner="by_hand")
 
 
 def test_a_reset_draws_from_its_scene_set_and_the_choice_does_not_stick(robot):
@@ -73,9 +76,9 @@ def test_a_robot_made_for_the_paper_scene_set_resets_to_it_without_options():
 
 
 def _candidate(kind="top_down", position=(0.3, 0.1, 0.03), opening=0.06):
-    from plugins.robots.sapien_ur5e.perception_grasp import GraspCandidate, _frame
+    from plugins.robots.sapien_ur5e.grasp.candidate import GraspCandidate, frame
 
-    rotation = _frame(np.array([0.0, 0.0, -1.0]), np.array([0.0, 1.0, 0.0]))
+    rotation = frame(np.array([0.0, 0.0, -1.0]), np.array([0.0, 1.0, 0.0]))
     return GraspCandidate(np.array(position, dtype=float), rotation, rotation[:, 2], opening, kind, 0.0, 0.05)
 
 
@@ -85,7 +88,7 @@ def test_a_body_grasp_closed_to_a_wall_is_not_a_hold():
     # with the saucer under it
     import dataclasses
 
-    from plugins.robots.sapien_ur5e.robot_plugin import holds_a_wall
+    from plugins.robots.sapien_ur5e.outcome import holds_a_wall
 
     apple = dataclasses.replace(_candidate(), object_width=0.07)
     assert holds_a_wall(apple, 0.0095)
@@ -97,48 +100,48 @@ def test_a_body_grasp_closed_to_a_wall_is_not_a_hold():
 
 
 def test_a_retry_of_the_same_object_varies_the_grasp():
-    from plugins.robots.sapien_ur5e.perception_grasp import PAD_HALF_LENGTH
-    from plugins.robots.sapien_ur5e.robot_plugin import RETRY_VARIATIONS, _varied
+    from plugins.robots.sapien_ur5e.grasp.candidate import PAD_HALF_LENGTH
+    from plugins.robots.sapien_ur5e.retries import RETRY_VARIATIONS, varied
 
     fruit = _candidate()
-    assert _varied(fruit, "apple", 0) is fruit
-    turned = _varied(fruit, "apple", 1)
+    assert varied(fruit, "apple", 0) is fruit
+    turned = varied(fruit, "apple", 1)
     assert abs(float(np.dot(turned.rotation[:, 1], fruit.rotation[:, 1]))) < 1e-6  # jaws turned 90 degrees
     assert np.allclose(turned.approach, [0.0, 0.0, -1.0])
-    poses = {tuple(np.round(_varied(fruit, "apple", k).position, 4)) + tuple(np.round(_varied(fruit, "apple", k).rotation[:, 1], 3))
+    poses = {tuple(np.round(varied(fruit, "apple", k).position, 4)) + tuple(np.round(varied(fruit, "apple", k).rotation[:, 1], 3))
              for k in range(len(RETRY_VARIATIONS["top_down"]))}
     assert len(poses) == len(RETRY_VARIATIONS["top_down"])  # every retry in a cycle is a different grasp
     # lower, but never deeper than a millimetre into the table
     low = _candidate(position=(0.3, 0.1, PAD_HALF_LENGTH + 0.002))
-    assert _varied(low, "apple", 2).position[2] >= PAD_HALF_LENGTH - 0.001 - 1e-9
+    assert varied(low, "apple", 2).position[2] >= PAD_HALF_LENGTH - 0.001 - 1e-9
     # a utensil is gripped elsewhere along itself, across it as before
-    knife = _varied(fruit, "knife", 1)
+    knife = varied(fruit, "knife", 1)
     assert np.linalg.norm(knife.position - fruit.position) == pytest.approx(0.02)
     assert abs(float(np.dot(knife.position - fruit.position, fruit.rotation[:, 1]))) < 1e-9
     assert np.allclose(knife.rotation, fruit.rotation)
 
 
 def test_failed_grasps_of_an_object_are_counted_until_it_is_taken():
-    from plugins.robots.sapien_ur5e.robot_plugin import SapienUR5eRobot
+    from plugins.robots.sapien_ur5e.retries import FailedGrasps
 
-    robot = SapienUR5eRobot()
+    failed = FailedGrasps()
     apple = GraspAction(object=3, category="apple", bbox=(100, 100, 140, 140), destination="target")
     moved_a_little = GraspAction(object=5, category="apple", bbox=(104, 98, 146, 139), destination="target")
     other = GraspAction(object=4, category="apple", bbox=(300, 100, 340, 140), destination="target")
-    assert robot._failed_attempts(apple) == 0
-    robot._remember(apple, False)
-    robot._remember(moved_a_little, False)
-    assert robot._failed_attempts(apple) == 2 and robot._failed_attempts(other) == 0
-    robot._remember(moved_a_little, True)
-    assert robot._failed_attempts(apple) == 0
+    assert failed.attempts(apple) == 0
+    failed.remember(apple, False)
+    failed.remember(moved_a_little, False)
+    assert failed.attempts(apple) == 2 and failed.attempts(other) == 0
+    failed.remember(moved_a_little, True)
+    assert failed.attempts(apple) == 0
 
 
 def test_a_far_grasp_leans_away_from_the_robot_without_going_deeper():
-    from plugins.robots.sapien_ur5e.robot_plugin import _tilted
+    from plugins.robots.sapien_ur5e.retries import tilted
 
     base = (-0.62, 0.0)
     upright = _candidate(position=(0.3, 0.1, 0.03))
-    leaned = _tilted(upright, 30.0, base)
+    leaned = tilted(upright, 30.0, base)
     radial = np.array([0.92, 0.1]) / np.linalg.norm([0.92, 0.1])
     assert float(np.dot(leaned.approach[:2], radial)) == pytest.approx(np.sin(np.radians(30)), abs=1e-6)
     assert leaned.approach[2] == pytest.approx(-np.cos(np.radians(30)), abs=1e-6)
@@ -313,6 +316,10 @@ def test_closed_loop_single_target_with_a_failed_first_grasp(robot):
     assert len(wrapper.results) >= 2  # the tree retried
     assert status.name == "SUCCESS", tree.failures
     assert robot.placements.get(target.id) == "target"
+    # the env's evaluation reports the same: off the table, in the target area, nothing held
+    info = robot.env.evaluate()
+    assert bool(info["in_target_area"][0, target.id]) and not bool(info["on_table"][0, target.id])
+    assert not bool(info["holding"][0])
     assert all(r.duration_s >= 0 for r in wrapper.results)
     assert 2.0 < wrapper.results[-1].duration_s < 30.0  # a grasp-and-place takes seconds of robot time
 
@@ -441,7 +448,7 @@ class _StackSetupRobot:
 
 def test_carry_calibration_counts_only_lifts_of_the_supporter_itself(monkeypatch):
     # a plate stack: the pads held the top plate's wall and lifted it alone, and the robot
-    # reported success; that is no carry of the stack (it was counted as one, 7/7)
+    # reported success; that is no carry of the stack
     from executive.messages import Relation, SceneObject
     from experiments import grasp_calibration as calibration
     from plugins.robots.sapien_ur5e import robot_plugin
@@ -555,7 +562,7 @@ def test_ideal_grasps_count_what_the_plans_alone_need():
 
 
 def test_the_depth_check_tells_a_lifted_object_from_one_whose_load_alone_was_lifted():
-    from plugins.robots.sapien_ur5e.robot_plugin import SapienUR5eRobot
+    from plugins.robots.sapien_ur5e.outcome import object_stayed
 
     # a camera 0.5 m above the table looking straight down; a 20 mm high object in the box
     intrinsics = np.array([[500.0, 0, 40], [0, 500.0, 32], [0, 0, 1]])
@@ -567,8 +574,8 @@ def test_the_depth_check_tells_a_lifted_object_from_one_whose_load_alone_was_lif
         d[16:48, 20:60] = 500 - height_mm
         return d
 
-    before = Observation(rgb=np.zeros((64, 80, 3), np.uint8), depth=depth(20), intrinsics=intrinsics, camera_pose=pose)
-    robot = SapienUR5eRobot.__new__(SapienUR5eRobot)  # no simulator: the frame after the grasp is given
+    def frame(height_mm):
+        return Observation(rgb=np.zeros((64, 80, 3), np.uint8), depth=depth(height_mm), intrinsics=intrinsics, camera_pose=pose)
+
     for after_mm, stayed in ((0, False), (3, False), (10, True), (20, True)):
-        robot._frame = lambda mm=after_mm: (None, depth(mm), None, intrinsics, pose)
-        assert robot._object_stayed(before, box) is stayed, after_mm
+        assert object_stayed(frame(20), frame(after_mm), box) is stayed, after_mm

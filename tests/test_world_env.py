@@ -7,6 +7,7 @@ import pytest
 from plugins.robots.sapien_ur5e.world import dining_table_env as world
 from plugins.robots.sapien_ur5e.dataset.writer import settle_checks
 from plugins.robots.sapien_ur5e.world.rendering import object_views, render_view, sample_view_poses
+from plugins.robots.sapien_ur5e.world.scene_sampler import SceneSamplerConfig
 
 
 @pytest.fixture(scope="module")
@@ -40,6 +41,23 @@ def test_same_seed_same_scene(env):
     again = [(o.category, env.objects[k]._objs[0].get_pose().p.copy()) for k, o in enumerate(env.plan.objects)]
     assert [c for c, _ in first] == [c for c, _ in again]
     assert np.allclose([p for _, p in first], [p for _, p in again], atol=1e-3)
+
+
+def test_a_reset_samples_with_the_sampler_config_it_is_given(env):
+    fruit = SceneSamplerConfig(num_objects=(2, 2), clutter_probability=0.0, categories=("apple", "orange"))
+    env.reset(seed=4, options={"reconfigure": True, "sampler_config": fruit})
+    assert {o.category for o in env.plan.objects} <= {"apple", "orange"} and len(env.plan.objects) <= 2
+    env.reset(seed=4, options={"reconfigure": True})  # the env's own config again
+    assert 3 <= len(env.plan.objects) <= 6
+
+
+def test_evaluate_reports_which_objects_lie_on_the_table(env):
+    env.reset(seed=3, options={"reconfigure": True})
+    info = env.evaluate()
+    assert "success" not in info  # the task's success is the executive's to judge
+    assert info["on_table"][0].tolist() == [k in env.present for k in range(len(env.objects))]
+    env.park(env.present[0])
+    assert info["on_table"][0].sum() - 1 == env.evaluate()["on_table"][0].sum()
 
 
 def test_views_give_rgb_depth_segmentation_and_cameras(env):

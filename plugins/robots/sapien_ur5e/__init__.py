@@ -1,11 +1,14 @@
 """The simulated UR5e robot and its dining-table world (SAPIEN 3 / ManiSkill 3).
 
 - :mod:`.world`: the dining table without a robot (tableware, scene plans, the ``DiningTable-v1``
-  env, physics labels, rendering)
+  env, physics labels, rendering, the wrist camera's optics)
 - :mod:`.dataset`: the COCO-style dataset generated from the world and the ``executive dataset``
   commands (no robot)
-- the robot: :mod:`.robot_plugin` (the plugin), :mod:`.robot_world` (the table with the arm and
-  the drop-off bins), :mod:`.ur5e_agent`, :mod:`.motion`, the grasp generators
+- the robot: :mod:`.robot_plugin` (the plugin's verbs), delegating to :mod:`.scene_options`,
+  :mod:`.camera` (frames, the wide look), :mod:`.grasp` (grasps from depth), :mod:`.retries`,
+  :mod:`.arm` (its moves), :mod:`.outcome` (what a grasp did) and :mod:`.step_report`; beneath
+  them :mod:`.robot_world` (the table with the arm and the drop-off bins), :mod:`.ur5e_agent`
+  and :mod:`.motion`
 
 Submodules are imported on demand: importing this package loads no simulator.
 """

@@ -28,7 +28,13 @@ import time
 from dataclasses import dataclass, field
 from typing import Sequence
 
+import mplib
 import numpy as np
+import toppra as ta
+import toppra.algorithm as algo
+import toppra.constraint as constraint
+import torch
+from mplib.pymp.collision_detection import fcl
 
 from .rotations import matrix_to_quat, quat_to_matrix
 from .ur5e_agent import (
@@ -157,10 +163,6 @@ def time_parameterize(path: np.ndarray, velocity_limits: Sequence[float] = JOINT
     RRT path are rounded only slightly.  Samples are ``dt`` apart; the goal is
     always the last sample, even when the motion is shorter than ``dt``.
     """
-    import toppra as ta
-    import toppra.algorithm as algo
-    import toppra.constraint as constraint
-
     started = time.perf_counter()
     path = np.asarray(path, dtype=np.float64)
     if path.ndim != 2 or path.shape[1] != ARM_DOF or len(path) < 1:
@@ -207,9 +209,6 @@ class MotionPlanner:
 
     def __init__(self, base_pose=None, *, move_group: str = TCP_LINK, velocity_limits=JOINT_VELOCITY_LIMITS,
                  acceleration_limits=JOINT_ACCELERATION_LIMITS, gripper_opening: float = GRIPPER_MAX_OPENING):
-        import mplib
-        from mplib.pymp.collision_detection import fcl
-
         self._fcl = fcl
         self.velocity_limits = np.asarray(velocity_limits, dtype=np.float64)
         self.acceleration_limits = np.asarray(acceleration_limits, dtype=np.float64)
@@ -425,8 +424,6 @@ def _arm_target(agent) -> np.ndarray:
 
 
 def _send(agent, q: np.ndarray, qd: np.ndarray, gripper: float) -> None:
-    import torch
-
     if agent.control_mode == "pd_joint_pos_vel":
         action = np.concatenate([q, qd, [gripper]])
     else:

@@ -5,27 +5,31 @@ on the floor side of the table, left and right of the robot: the **target area**
 **non-target area** (-y).  The arm starts every episode at its rest keyframe, which is the
 observation pose, *before* the objects settle, so an arm that spawns stretched out can never
 sweep the table.
+
+An object that left the table is taken out of the physics (:meth:`DiningTableUR5eEnv.take_off`)
+with the area it landed in recorded in ``placements``.  ``evaluate()`` reports what the robot's
+checks use: per object whether it is on the table or in either area, the gripper's opening, and
+whether the jaws closed on something.
 """
 
 from __future__ import annotations
 
-import numpy as np
+import gymnasium as gym
 import sapien
 import sapien.physx as physx
+import torch
 
 from mani_skill.utils.registration import register_env
 
 from . import ur5e_agent  # noqa: F401  (registers the agent uid)
+from .outcome import HOLD_MIN_OPENING
 from .world.dining_table_env import TABLE_HALF_SIZE, DiningTableEnv
-from .world.scene_sampler import PlacedObject, ScenePlan
-from .world.tableware import CUTLERY, make_object
 
-__all__ = ["ROBOT_ENV_ID", "AREAS", "BIN_HALF_SIZE", "BIN_TOP_Z", "DiningTableUR5eEnv", "isolated_plan", "area_of"]
+__all__ = ["ROBOT_ENV_ID", "AREAS", "BIN_HALF_SIZE", "BIN_TOP_Z", "DiningTableUR5eEnv", "area_of", "make_env"]
 
 ROBOT_ENV_ID = "DiningTableUR5e-v1"
 # bin centres (x, y); beside the robot, out of the wrist camera's view at the observation pose.
-# 300 mm square: the largest plate (286 mm) lands flat inside (a 240 mm bin made a released plate
-# land on its wall and slide out to the floor)
+# 300 mm square: the largest plate (286 mm) lands flat inside
 AREAS = {"target": (-0.64, 0.45), "non_target": (-0.64, -0.45)}
 BIN_HALF_SIZE = (0.15, 0.15, 0.06)
 BIN_TOP_Z = -0.06  # the rim sits below the table top: objects drop in from the carry height
@@ -41,14 +45,9 @@ def area_of(position) -> str | None:
     return None
 
 
-def isolated_plan(category: str, seed: int, x_range=(-0.15, 0.1), y_range=(-0.2, 0.2)) -> ScenePlan:
-    """One instance of ``category`` alone on the table at a seeded place and heading (calibration)."""
-    rng = np.random.default_rng(seed)
-    model = make_object(category, rng)
-    yaw = rng.uniform(-np.pi, np.pi) if category in CUTLERY or category in ("banana", "bread", "mug") else 0.0
-    quaternion = np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])
-    position = np.array([rng.uniform(*x_range), rng.uniform(*y_range), 0.004])
-    return ScenePlan(objects=[PlacedObject(model, position, quaternion)], mode="orderly", seed=seed, patterns=["single"])
+def make_env(**kwargs) -> "DiningTableUR5eEnv":
+    """A ``DiningTableUR5e-v1`` env on the CPU, without observations (``kwargs``: DiningTable-v1's)."""
+    return gym.make(ROBOT_ENV_ID, sim_backend="cpu", render_backend="cpu", obs_mode="none", **kwargs).unwrapped
 
 
 @register_env(ROBOT_ENV_ID, max_episode_steps=10_000)
@@ -56,6 +55,7 @@ class DiningTableUR5eEnv(DiningTableEnv):
     SUPPORTED_ROBOTS = [ur5e_agent.AGENT_UID]
 
     def __init__(self, *args, robot_uids=ur5e_agent.AGENT_UID, **kwargs):
+        self.placements: dict[int, str] = {}  # object index -> "target", "non_target" or "dropped", once taken off
         super().__init__(*args, robot_uids=robot_uids, **kwargs)
 
     def _load_scene(self, options: dict):
@@ -84,12 +84,39 @@ class DiningTableUR5eEnv(DiningTableEnv):
 
     def _initialize_episode(self, env_idx, options: dict):
         self.agent.rest()
+        self.placements = {}
         super()._initialize_episode(env_idx, options)
 
-    def on_table(self, index: int) -> bool:
-        p = self.objects[index]._objs[0].get_pose().p
-        hx, hy = TABLE_HALF_SIZE
-        return bool(p[2] > -0.02 and abs(p[0]) <= hx and abs(p[1]) <= hy)
+    def take_off(self, indices) -> dict[int, str]:
+        """Those of ``indices`` that left the table, each with where it landed; they leave the physics.
+
+        Parked out of the scene, a bin need not hold a growing pile; ``placements`` keeps the
+        area ("target", "non_target", or "dropped" anywhere else) for the rest of the episode.
+        """
+        landed = {}
+        for k in sorted(indices):
+            if not self.on_table(k):
+                landed[k] = self.placements[k] = area_of(self.position(k)) or "dropped"
+                self.park(k)
+        return landed
+
+    def area_now(self, index: int) -> str | None:
+        """Where object ``index`` is: the area it was taken off to, else the bin it lies in now (None: neither)."""
+        if index in self.placements:
+            return self.placements[index]
+        return None if self.on_table(index) else area_of(self.position(index))
+
+    def evaluate(self):
+        info = super().evaluate()
+        areas = [self.area_now(k) for k in range(len(self.objects))]
+        opening = self.agent.gripper_opening()
+        for name in AREAS:
+            info[f"in_{name}_area"] = torch.tensor([[a == name for a in areas]], dtype=torch.bool).reshape(self.num_envs, -1)
+        info["gripper_opening"] = torch.full((self.num_envs,), opening)
+        # the jaws were told to close and stopped on something, the robot's own test after closing
+        holding = self.agent.jaw_target() < HOLD_MIN_OPENING / 2 and opening >= HOLD_MIN_OPENING
+        info["holding"] = torch.full((self.num_envs,), holding, dtype=torch.bool)
+        return info
 
     def planning_boxes(self) -> dict:
         """Obstacles for the motion planner: name -> (half size, world position)."""

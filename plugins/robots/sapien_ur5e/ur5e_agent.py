@@ -172,6 +172,11 @@ class UR5e2F140(BaseAgent):
         q = _numpy(self.robot.get_qpos())[0, 6:8]
         return float(q.sum())
 
+    def jaw_target(self) -> float:
+        """The jaws' commanded position, metres per side from the tool axis (below 0 squeezes)."""
+        controller = self.controller.controllers["gripper"]
+        return float(_numpy(controller._target_qpos).reshape(-1)[0])
+
     def is_grasping(self, object=None, min_force: float = 0.5) -> torch.Tensor:
         """Both pads (or fingers) press on ``object`` with at least ``min_force`` newtons."""
         if object is None:

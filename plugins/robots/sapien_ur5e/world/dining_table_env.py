@@ -21,9 +21,14 @@ Keyword arguments (all optional):
   camera_intrinsics=None    a 3x3 pinhole matrix that replaces camera_fovy (the wrist
                             camera's own, for views that match the robot's)
   settle_time=2.5           most simulated seconds to let objects come to rest
-A scene can also be given explicitly: ``env.reset(options={"plan": ScenePlan})``
-(hand-built test scenes), which reconfigures with exactly those objects;
-``options={"clutter": True | False}`` forces a cluttered or orderly scene.
+Reset options: ``{"sampler_config": SceneSamplerConfig}`` samples this episode's scene with
+that config instead of the one the keyword arguments made; ``{"plan": ScenePlan}`` gives the
+scene explicitly (hand-built test scenes) and reconfigures with exactly those objects;
+``{"clutter": True | False}`` forces a cluttered or orderly scene.  Every reset reconfigures
+(``reconfiguration_freq=1``), so the options of each reset decide its scene.
+
+``evaluate()`` reports which objects are still on the table (``on_table``), what the robot's
+grasp and task checks build on.
 """
 
 from __future__ import annotations
@@ -43,6 +48,7 @@ from mani_skill.utils.structs.types import SceneConfig, SimConfig
 
 from .scene_sampler import ScenePlan, SceneSamplerConfig, sample_scene
 from .actors import build_actor
+from .physics_labels import LabelConfig, SupportLabels, label_scene
 from .tableware import CATEGORIES, FRUIT
 
 __all__ = ["DiningTableEnv", "ENV_ID", "TABLE_HALF_SIZE", "OBSERVATION_EYE", "OBSERVATION_TARGET", "ROBOT_BASE_POSE"]
@@ -152,7 +158,8 @@ class DiningTableEnv(BaseEnv):
         plan = options.get("plan")
         if plan is None:
             rng = np.random.default_rng(int(self._episode_seed[0]))
-            plan = sample_scene(rng, self.sampler_config, seed=int(self._episode_seed[0]), clutter=options.get("clutter"))
+            config = options.get("sampler_config", self.sampler_config)
+            plan = sample_scene(rng, config, seed=int(self._episode_seed[0]), clutter=options.get("clutter"))
         self.plan = plan
         self.objects = []
         for k, obj in enumerate(plan.objects):
@@ -227,6 +234,20 @@ class DiningTableEnv(BaseEnv):
         if index in self.present:
             self.present.remove(index)
 
+    def position(self, index: int) -> np.ndarray:
+        """World position (3,) of object ``index``."""
+        return np.asarray(self.objects[index]._objs[0].get_pose().p, dtype=float).reshape(-1)[:3]
+
+    def on_table(self, index: int) -> bool:
+        """Whether object ``index`` lies on the table top (not fallen off, taken away or parked)."""
+        p = self.objects[index]._objs[0].get_pose().p
+        hx, hy = TABLE_HALF_SIZE
+        return bool(p[2] > -0.02 and abs(p[0]) <= hx and abs(p[1]) <= hy)
+
+    def support_labels(self, config: LabelConfig = LabelConfig()) -> SupportLabels:
+        """Support and stability of the present objects by physics (:mod:`.physics_labels`); the scene is left as found."""
+        return label_scene(self, config)
+
     @property
     def camera(self):
         """The observation camera (a ManiSkill sensor); :mod:`.rendering` moves it between views."""
@@ -241,7 +262,10 @@ class DiningTableEnv(BaseEnv):
         return super().get_state_dict()
 
     def evaluate(self):
-        return {"success": torch.zeros(self.num_envs, dtype=torch.bool), "fail": torch.zeros(self.num_envs, dtype=torch.bool)}
+        # no "success" or "fail": which object has to go where is the task's, and the executive's
+        # tree judges it; the world reports what it rests on, per object in plan order
+        on_table = [self.on_table(k) for k in range(len(self.objects))]
+        return {"on_table": torch.tensor([on_table], dtype=torch.bool).reshape(self.num_envs, len(self.objects))}
 
     def _get_obs_extra(self, info: dict):
         return dict()

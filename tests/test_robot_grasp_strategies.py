@@ -1,4 +1,4 @@
-"""Grasp poses from synthetic depth images: side grasps for bowls, top-down for fruit and cutlery."""
+"""Grasp strategies on synthetic depth images: side grasps for bowls, top-down for fruit and cutlery, rims, handle ends."""
 
 from __future__ import annotations
 
@@ -6,7 +6,13 @@ import numpy as np
 import pytest
 
 from executive.messages import Observation
-from plugins.robots.sapien_ur5e.grasp_pose import GraspPoseError, grasp_from_depth, grasp_from_observation
+from plugins.robots.sapien_ur5e.grasp.candidate import PAD_HALF_LENGTH, GraspError, GraspView
+from plugins.robots.sapien_ur5e.grasp.handle_end import HANDLE_END_INSET, handle_end
+from plugins.robots.sapien_ur5e.grasp.rim import plate_rim, rim_circle
+from plugins.robots.sapien_ur5e.grasp.side import side_band
+from plugins.robots.sapien_ur5e.grasp.strategies import grasp_groups
+from plugins.robots.sapien_ur5e.grasp.top_down import top_down_centre, top_down_grip
+from plugins.robots.sapien_ur5e.grasp.utensil import CUTLERY_FINGERTIP_CLEARANCE
 
 W, H, F = 320, 240, 307.5  # the D435i colour intrinsics at half resolution
 K = np.array([[F, 0, W / 2], [0, F, H / 2], [0, 0, 1.0]])
@@ -86,21 +92,25 @@ def inside(bbox, uv, margin=0.0) -> bool:
     return bbox[0] - margin <= uv[0] <= bbox[2] + margin and bbox[1] - margin <= uv[1] <= bbox[3] + margin
 
 
+def grasp(strategy, depth, pose, bbox, category, **kwargs):
+    """The first candidate of ``strategy`` for the object in ``bbox``."""
+    return strategy(GraspView(category, bbox, depth, K, pose, **kwargs))[0]
+
+
 def test_bowl_is_taken_from_the_side_with_the_gripper_horizontal():
     pose = camera_pose()
     depth, bbox = render(bowl_points(), pose)
-    grasp = grasp_from_depth(depth, K, pose, bbox, "bowl")
-    assert grasp.approach == "side"
-    assert abs(grasp.approach_direction[2]) < 1e-6 and abs(grasp.closing_direction[2]) < 1e-6
+    g = grasp(side_band, depth, pose, bbox, "bowl")
+    assert g.kind == "side"
+    assert abs(g.approach[2]) < 1e-6 and abs(g.rotation[2, 1]) < 1e-6
+    assert np.allclose(g.approach, g.rotation[:, 2])
     # approaching away from the robot's base at x = -0.62
-    assert np.dot(grasp.approach_direction[:2], np.array([0.05, 0.05]) - [-0.62, 0.0]) > 0
-    assert 0.04 <= grasp.position[2] <= 0.065
-    assert np.linalg.norm(grasp.position[:2] - [0.05, 0.05]) < 0.015
-    assert grasp.fits and grasp.object_width < 0.13 and grasp.opening <= 0.14
-    assert inside(bbox, project(pose, grasp.position))
-    assert grasp.measure.top == pytest.approx(0.065, abs=0.005)
-    assert np.allclose(grasp.pregrasp_position, grasp.position - 0.12 * grasp.approach_direction)
-    assert grasp.lift_position[2] > grasp.position[2] + 0.1
+    assert np.dot(g.approach[:2], np.array([0.05, 0.05]) - [-0.62, 0.0]) > 0
+    assert 0.04 <= g.position[2] <= 0.065
+    assert np.linalg.norm(g.position[:2] - [0.05, 0.05]) < 0.015
+    assert g.object_width < 0.13 and g.opening <= 0.14
+    assert inside(bbox, project(pose, g.position))
+    assert g.top_z == pytest.approx(0.065, abs=0.005)
 
 
 def test_side_approach_to_a_nested_bowl_is_reported_blocked_by_the_outer_bowl():
@@ -111,45 +121,66 @@ def test_side_approach_to_a_nested_bowl_is_reported_blocked_by_the_outer_bowl():
     inner = bowl_points(centre=centre, rim=0.062, foot=0.03, height=0.055) + np.array([0.0, 0.0, 0.012])
     depth, _ = render(np.concatenate([outer, inner]), pose)
     _, inner_box = render(inner, pose)
-    assert not grasp_from_depth(depth, K, pose, inner_box, "bowl").path_clear
+    assert not grasp(side_band, depth, pose, inner_box, "bowl").path_clear
     alone, alone_box = render(bowl_points(centre=centre), pose)
-    assert grasp_from_depth(alone, K, pose, alone_box, "bowl").path_clear
+    assert grasp(side_band, alone, pose, alone_box, "bowl").path_clear
+
+
+def test_a_blocked_side_approach_gives_way_to_the_rim_pinch_on_every_other_attempt(monkeypatch):
+    from plugins.robots.sapien_ur5e.grasp import strategies
+    from plugins.robots.sapien_ur5e.grasp.candidate import GraspCandidate, frame
+
+    def candidate(kind, path_clear=True):
+        rotation = frame(np.array([0.0, 0.0, -1.0]), np.array([0.0, 1.0, 0.0]))
+        return GraspCandidate(np.zeros(3), rotation, rotation[:, 2], 0.05, kind, 0.0, 0.05, path_clear=path_clear)
+
+    monkeypatch.setitem(strategies.STRATEGIES, "side_band", lambda view: [candidate("side", path_clear=False)])
+    monkeypatch.setitem(strategies.STRATEGIES, "rim_pinch", lambda view: [candidate("rim")])
+    table, _ = render(sphere_points(), camera_pose())
+    view = GraspView("bowl", (0, 0, 20, 20), table, K, camera_pose())  # nothing but table in the box
+    assert [g[0].kind for g in grasp_groups(view, attempt=0)] == ["rim", "side"]
+    assert [g[0].kind for g in grasp_groups(view, attempt=1)] == ["side", "rim"]
+    # a strategy that finds nothing leaves the others; with none left the reasons come back
+    monkeypatch.setitem(strategies.STRATEGIES, "side_band", lambda view: side_band(view))
+    assert [g[0].kind for g in grasp_groups(view)] == ["rim"]
+    monkeypatch.setitem(strategies.STRATEGIES, "rim_pinch", lambda view: [])
+    with pytest.raises(GraspError, match="depth points above the table"):
+        grasp_groups(view)
 
 
 def test_wide_bowl_is_reported_as_not_fitting():
     pose = camera_pose()
     depth, bbox = render(bowl_points(rim=0.09, foot=0.07, height=0.06), pose)
-    grasp = grasp_from_depth(depth, K, pose, bbox, "bowl")
-    assert grasp.approach == "side" and not grasp.fits and grasp.opening == pytest.approx(0.14)
+    with pytest.raises(GraspError, match="more than the jaws open"):
+        side_band(GraspView("bowl", bbox, depth, K, pose))
 
 
 def test_apple_is_taken_top_down_at_its_centre():
     pose = camera_pose()
     depth, bbox = render(sphere_points(), pose)
     obs = Observation(rgb=np.zeros((H, W, 3), np.uint8), depth=depth, intrinsics=K, camera_pose=pose)
-    grasp = grasp_from_observation(obs, bbox, "apple")
-    assert grasp.approach == "top_down"
-    assert grasp.approach_direction == pytest.approx([0.0, 0.0, -1.0], abs=1e-6)
+    g = top_down_centre(GraspView.of(obs, "apple", bbox))[0]
+    assert g.kind == "top_down"
+    assert g.approach == pytest.approx([0.0, 0.0, -1.0], abs=1e-6)
     # only the camera-facing half of the apple is seen, yet the centre comes out within ~1 cm
-    assert np.linalg.norm(grasp.position[:2] - [0.0, -0.1]) < 0.012
-    assert 0.03 <= grasp.position[2] <= 0.06
-    assert grasp.fits and 0.07 <= grasp.opening <= 0.14
-    assert grasp.measure.top == pytest.approx(0.08, abs=0.005)
-    assert inside(bbox, project(pose, grasp.position))
-    assert grasp.pregrasp_position[2] > grasp.position[2] + 0.1
+    assert np.linalg.norm(g.position[:2] - [0.0, -0.1]) < 0.012
+    assert 0.03 <= g.position[2] <= 0.06
+    assert 0.07 <= g.opening <= 0.14
+    assert g.top_z == pytest.approx(0.08, abs=0.005)
+    assert inside(bbox, project(pose, g.position))
 
 
 def test_spoon_is_closed_on_across_its_principal_axis():
     pose = camera_pose()
     yaw = 0.6
     depth, bbox = render(spoon_points(yaw=yaw), pose)
-    grasp = grasp_from_depth(depth, K, pose, bbox, "spoon")
-    assert grasp.approach == "top_down"
+    g = grasp(top_down_centre, depth, pose, bbox, "spoon")
+    assert g.kind == "top_down"
     axis = np.array([np.cos(yaw), np.sin(yaw), 0.0])
-    assert abs(np.dot(grasp.closing_direction, axis)) < 0.1
-    assert grasp.opening < 0.06
-    assert grasp.position[2] == pytest.approx(0.031, abs=0.002)  # fingertips just above the table
-    assert inside(bbox, project(pose, grasp.position))
+    assert abs(np.dot(g.rotation[:, 1], axis)) < 0.1
+    assert g.opening < 0.06
+    assert g.position[2] == pytest.approx(0.031, abs=0.002)  # fingertips just above the table
+    assert inside(bbox, project(pose, g.position))
 
 
 def test_plate_is_taken_at_its_rim_nearest_the_robot():
@@ -158,17 +189,17 @@ def test_plate_is_taken_at_its_rim_nearest_the_robot():
     plate = np.concatenate([lathe(lambda z: 0.13, 0.0, 0.02, centre), lathe(lambda z: 0.13 - 0.4 * (0.02 - z), 0.005, 0.02, centre, step=0.001)])
     disc = lathe(lambda z: 0.09, 0.005, 0.006, centre)
     depth, bbox = render(np.concatenate([plate, disc]), pose)
-    grasp = grasp_from_depth(depth, K, pose, bbox, "plate")
-    assert grasp.approach == "rim"
-    assert grasp.position[0] < centre[0] - 0.08  # the near rim, towards the robot at x = -0.62
-    assert grasp.approach_direction == pytest.approx([0.0, 0.0, -1.0], abs=1e-6)
+    g = grasp(plate_rim, depth, pose, bbox, "plate")
+    assert g.kind == "rim"
+    assert g.position[0] < centre[0] - 0.08  # the near rim, towards the robot at x = -0.62
+    assert g.approach == pytest.approx([0.0, 0.0, -1.0], abs=1e-6)
 
 
 def test_a_box_with_only_table_in_it_is_rejected():
     pose = camera_pose()
     depth, _ = render(sphere_points(), pose)
-    with pytest.raises(GraspPoseError):
-        grasp_from_depth(depth, K, pose, (0, 0, 20, 20), "apple")
+    with pytest.raises(GraspError):
+        top_down_centre(GraspView("apple", (0, 0, 20, 20), depth, K, pose))
 
 
 def plate_points(centre=(0.05, 0.0), lift=0.0) -> np.ndarray:
@@ -181,12 +212,12 @@ def plate_points(centre=(0.05, 0.0), lift=0.0) -> np.ndarray:
 def test_plate_rim_grasp_takes_the_bottom_rim_of_a_stack():
     pose = camera_pose()
     depth, bbox = render(plate_points(), pose)
-    single = grasp_from_depth(depth, K, pose, bbox, "plate")
+    single = grasp(plate_rim, depth, pose, bbox, "plate")
     assert single.position[2] == pytest.approx(0.031, abs=0.002)  # one plate: fingertips 6 mm above the table
     stack = np.concatenate([plate_points(), plate_points(lift=0.012), plate_points(lift=0.024)])
     depth, bbox = render(stack, pose)
-    bottom = grasp_from_depth(depth, K, pose, bbox, "plate")
-    assert bottom.measure.top == pytest.approx(0.044, abs=0.003)
+    bottom = grasp(plate_rim, depth, pose, bbox, "plate")
+    assert bottom.top_z == pytest.approx(0.044, abs=0.003)
     # grasping a stack's lowest plate carries the stack: the fingertips go to the bottom rim
     assert bottom.position[2] == pytest.approx(single.position[2], abs=0.002)
 
@@ -204,22 +235,19 @@ def knife_points(centre=(0.0, 0.12), yaw=0.4, step=0.0008) -> np.ndarray:
 
 
 def test_cutlery_grasp_puts_the_fingertips_at_the_table_at_the_volume_centroid():
-    from plugins.robots.sapien_ur5e.perception_grasp import CUTLERY_FINGERTIP_CLEARANCE, PAD_HALF_LENGTH, grasp_candidates
-
     pose = camera_pose()
     centre, yaw = np.array([0.0, 0.12]), 0.4
     depth, bbox = render(knife_points(centre, yaw), pose)
-    candidates = grasp_candidates("knife", bbox, depth, K, pose)
-    grasp = candidates[0]
+    g = grasp(top_down_grip, depth, pose, bbox, "knife")
     # fingertips at (half a millimetre into) the table: pads that stop above it ride over a 4 mm handle
     assert CUTLERY_FINGERTIP_CLEARANCE <= 0.0
-    assert grasp.position[2] - PAD_HALF_LENGTH == pytest.approx(CUTLERY_FINGERTIP_CLEARANCE, abs=0.002)
+    assert g.position[2] - PAD_HALF_LENGTH == pytest.approx(CUTLERY_FINGERTIP_CLEARANCE, abs=0.002)
     axis = np.array([np.cos(yaw), np.sin(yaw)])
-    assert abs(float(np.dot(grasp.rotation[:2, 1], axis))) < 0.1  # jaws close across the utensil
+    assert abs(float(np.dot(g.rotation[:2, 1], axis))) < 0.1  # jaws close across the utensil
     # the heavier handle pulls the grip off the footprint's middle towards itself
-    along = float(np.dot(grasp.position[:2] - centre, axis))
+    along = float(np.dot(g.position[:2] - centre, axis))
     assert -0.03 < along < -0.005
-    across = float(np.dot(grasp.position[:2] - centre, [-axis[1], axis[0]]))
+    across = float(np.dot(g.position[:2] - centre, [-axis[1], axis[0]]))
     assert abs(across) < 0.006
 
 
@@ -230,24 +258,24 @@ def _fruit_in_a_bowl(category: str, offset=(0.0, 0.0), rim=0.07, height=0.05):
     scene = np.concatenate([bowl_points(centre=tuple(centre), rim=rim, height=height), fruit])
     depth, _ = render(scene, pose)
     _, fruit_box = render(fruit, pose)
-    return grasp_from_depth(depth, K, pose, fruit_box, category), centre + np.asarray(offset)
+    return grasp(top_down_centre, depth, pose, fruit_box, category), centre + np.asarray(offset)
 
 
 def test_apple_in_a_bowl_is_grasped_alone_with_the_pads_down_to_its_widest_part():
     """The box's corners show the bowl: the jaws open for the apple, not the bowl, and the pads
     go down past the rim to near the apple's equator (z = 0.041): pads stopping above it touch the
     apple with their lower edges and squeeze it out of the grip as it lifts."""
-    grasp, centre = _fruit_in_a_bowl("apple")
-    assert np.linalg.norm(grasp.position[:2] - centre) < 0.012
-    assert grasp.opening < 0.11  # the apple's 70 mm and the jaw margin, not the bowl's width
-    fingertips = grasp.position[2] - 0.025
+    g, centre = _fruit_in_a_bowl("apple")
+    assert np.linalg.norm(g.position[:2] - centre) < 0.012
+    assert g.opening < 0.11  # the apple's 70 mm and the jaw margin, not the bowl's width
+    fingertips = g.position[2] - 0.025
     assert 0.041 - 0.006 <= fingertips <= 0.076 - 0.034  # about 35 mm under the top, not to the bowl's floor
 
 
 def test_a_lemon_lying_in_a_bowl_keeps_the_pads_above_the_rim():
     """A lying lemon is widest higher up than an upright apple: its pads stop at the rim."""
-    grasp, _ = _fruit_in_a_bowl("lemon")
-    fingertips = grasp.position[2] - 0.025
+    g, _ = _fruit_in_a_bowl("lemon")
+    fingertips = g.position[2] - 0.025
     assert fingertips >= 0.05  # above the rim
     assert fingertips < 0.076 - 0.01  # and still below the top
 
@@ -255,8 +283,8 @@ def test_a_lemon_lying_in_a_bowl_keeps_the_pads_above_the_rim():
 def test_an_apple_against_a_bowls_wall_is_gripped_along_the_wall():
     """The apple leans on the wall towards +x; jaws closing along x would bring a finger down on
     that wall, along y both fingers find room beside the apple and go lower."""
-    grasp, centre = _fruit_in_a_bowl("apple", offset=(0.03, 0.0), rim=0.09, height=0.06)
-    closing = grasp.rotation[:, 1]
+    g, centre = _fruit_in_a_bowl("apple", offset=(0.03, 0.0), rim=0.09, height=0.06)
+    closing = g.rotation[:, 1]
     assert abs(closing[1]) > np.cos(np.radians(35.0))
     assert abs(closing[2]) < 1e-6
 
@@ -264,9 +292,9 @@ def test_an_apple_against_a_bowls_wall_is_gripped_along_the_wall():
 def test_apple_on_the_table_keeps_the_grip_at_its_middle():
     pose = camera_pose()
     depth, bbox = render(sphere_points(), pose)
-    grasp = grasp_from_depth(depth, K, pose, bbox, "apple")
+    g = grasp(top_down_centre, depth, pose, bbox, "apple")
     # nothing stands around it: the fingertips go below the equator (z = 0.04)
-    assert grasp.position[2] - 0.025 < 0.04
+    assert g.position[2] - 0.025 < 0.04
 
 
 def test_the_robots_own_gripper_in_the_box_is_no_part_of_the_object():
@@ -274,14 +302,14 @@ def test_the_robots_own_gripper_in_the_box_is_no_part_of_the_object():
     pose = camera_pose()
     centre = (0.05, 0.0)
     depth, bbox = render(plate_points(centre), pose)
-    reference = grasp_from_depth(depth, K, pose, bbox, "plate")
+    reference = grasp(plate_rim, depth, pose, bbox, "plate")
     fingers = np.stack(np.meshgrid(np.arange(-0.02, 0.02, 0.002), np.arange(-0.02, 0.02, 0.002), [0.0]), -1).reshape(-1, 3)
     fingers += np.array([-0.12, 0.0, 0.45])
     depth_with, _ = render(np.concatenate([plate_points(centre), fingers]), pose)
     assert inside(bbox, project(pose, np.array([-0.12, 0.0, 0.45])))
-    grasp = grasp_from_depth(depth_with, K, pose, bbox, "plate")
-    assert grasp.measure.top == pytest.approx(reference.measure.top, abs=0.003)
-    assert grasp.position[2] == pytest.approx(reference.position[2], abs=0.002)
+    g = grasp(plate_rim, depth_with, pose, bbox, "plate")
+    assert g.top_z == pytest.approx(reference.top_z, abs=0.003)
+    assert g.position[2] == pytest.approx(reference.position[2], abs=0.002)
 
 
 def plate_with_floor(centre=(0.05, 0.0), lift=0.0, step=0.002) -> np.ndarray:
@@ -295,16 +323,16 @@ def test_top_plate_of_a_stack_is_pinched_above_the_plate_under_it_when_nothing_i
     pose = camera_pose()
     stack = np.concatenate([plate_with_floor(), plate_with_floor(lift=0.012)])
     depth, bbox = render(stack, pose)
-    carried = grasp_from_depth(depth, K, pose, bbox, "plate", carry_stack=True)
-    alone = grasp_from_depth(depth, K, pose, bbox, "plate", carry_stack=False)
-    top = carried.measure.top
+    carried = grasp(plate_rim, depth, pose, bbox, "plate", carries=True)
+    alone = grasp(plate_rim, depth, pose, bbox, "plate", carries=False)
+    top = carried.top_z
     assert top == pytest.approx(0.032, abs=0.003)
     assert carried.position[2] == pytest.approx(0.031, abs=0.002)  # the bottom rim: the stack comes along
     # fingertips above the lower plate's rim (12 mm under the top), below the top plate's
     assert top - 0.012 < alone.position[2] - 0.025 < top
     # a lone plate keeps its low rim grasp whatever the action carries: its floor is a plate's floor
     depth, bbox = render(plate_with_floor(), pose)
-    lone = grasp_from_depth(depth, K, pose, bbox, "plate", carry_stack=False)
+    lone = grasp(plate_rim, depth, pose, bbox, "plate", carries=False)
     assert lone.position[2] == pytest.approx(0.031, abs=0.002)
 
 
@@ -318,17 +346,15 @@ def knife_leaning_into_bowl(bowl_centre=(0.1, 0.0), step=0.0008):
 
 
 def test_leaning_knife_is_gripped_where_the_pads_land_on_the_table_not_at_the_bowl():
-    from plugins.robots.sapien_ur5e.perception_grasp import PAD_HALF_LENGTH, grasp_candidates
-
     pose = camera_pose()
     knife, bowl = knife_leaning_into_bowl()
     depth, _ = render(np.concatenate([knife, bowl]), pose)
     _, bbox = render(knife, pose)
-    grasp = grasp_candidates("knife", bbox, depth, K, pose)[0]
+    g = grasp(top_down_grip, depth, pose, bbox, "knife")
     # far from the bowl's rim (x = 0.03), where the knife lies on the table: fingertips at the table
-    assert grasp.position[0] < 0.0
-    assert grasp.position[2] - PAD_HALF_LENGTH == pytest.approx(0.0, abs=0.003)
-    assert abs(float(np.dot(grasp.rotation[:2, 1], [1.0, 0.0]))) < 0.15  # jaws across the knife
+    assert g.position[0] < 0.0
+    assert g.position[2] - PAD_HALF_LENGTH == pytest.approx(0.0, abs=0.003)
+    assert abs(float(np.dot(g.rotation[:2, 1], [1.0, 0.0]))) < 0.15  # jaws across the knife
 
 
 def spoon_leaning_in_bowl(bowl_centre=(0.1, 0.0), tilt_deg=30.0, length=0.19, step=0.0008):
@@ -346,13 +372,11 @@ def spoon_leaning_in_bowl(bowl_centre=(0.1, 0.0), tilt_deg=30.0, length=0.19, st
 
 
 def test_a_utensil_leaning_in_a_bowl_is_pinched_across_its_faces_at_its_raised_end():
-    from plugins.robots.sapien_ur5e.perception_grasp import HANDLE_END_INSET, grasp_candidates
-
     pose = camera_pose(eye=np.array([-0.32, 0.0, 0.62]))
     utensil, bowl, high_end, face = spoon_leaning_in_bowl(bowl_centre=(-0.05, 0.0))
     depth, _ = render(np.concatenate([utensil, bowl]), pose)
     _, bbox = render(utensil, pose)
-    candidates = grasp_candidates("spoon", bbox, depth, K, pose, strategy="handle_end")
+    candidates = handle_end(GraspView("spoon", bbox, depth, K, pose))
     assert candidates and all(c.kind == "handle_end" for c in candidates)
     direction = np.array([np.cos(np.radians(30)), 0.0, np.sin(np.radians(30))])
     expected = high_end - direction * HANDLE_END_INSET
@@ -367,29 +391,25 @@ def test_a_utensil_leaning_in_a_bowl_is_pinched_across_its_faces_at_its_raised_e
 
 
 def test_a_utensil_whose_end_rests_on_a_rim_gets_no_handle_end_grasp():
-    from plugins.robots.sapien_ur5e.perception_grasp import grasp_candidates
-
     pose = camera_pose()
     knife, bowl = knife_leaning_into_bowl()
     # the end lies on the rim itself, not above the bowl's inside
     knife = knife[knife[:, 0] < 0.045]
     depth, _ = render(np.concatenate([knife, bowl]), pose)
     _, bbox = render(knife, pose)
-    assert grasp_candidates("knife", bbox, depth, K, pose, strategy="handle_end") == []
+    assert handle_end(GraspView("knife", bbox, depth, K, pose)) == []
     # and a plate has no handle
-    with pytest.raises(ValueError, match="cutlery"):
-        grasp_candidates("plate", bbox, depth, K, pose, strategy="handle_end")
+    with pytest.raises(GraspError, match="cutlery"):
+        handle_end(GraspView("plate", bbox, depth, K, pose))
 
 
 def test_a_rim_circle_comes_from_the_visible_arc_of_a_cut_off_bowl():
-    from plugins.robots.sapien_ur5e.perception_grasp import _rim_circle
-
     angles = np.radians(np.linspace(-60, 60, 200))  # only a third of the rim in sight
     ring = np.stack([0.02 + 0.075 * np.cos(angles), -0.01 + 0.075 * np.sin(angles), np.full(200, 0.064)], axis=1)
     inside = np.array([[0.02, -0.01, 0.01]])
-    centre, radius = _rim_circle(np.concatenate([ring, inside]), top_z=0.065)
+    centre, radius = rim_circle(np.concatenate([ring, inside]), top_z=0.065)
     assert np.allclose(centre, [0.02, -0.01], atol=0.002) and radius == pytest.approx(0.075, abs=0.002)
-    assert _rim_circle(inside, top_z=0.065) is None
+    assert rim_circle(inside, top_z=0.065) is None
 
 
 def test_a_side_grasp_holds_the_body_under_a_handle_standing_up_out_of_it():
@@ -401,7 +421,7 @@ def test_a_side_grasp_holds_the_body_under_a_handle_standing_up_out_of_it():
     handle = np.concatenate([np.stack([np.full_like(s, 0.05 + dx), np.full_like(s, 0.03 + dy), 0.07 + s], axis=1)
                              for dx in np.arange(-0.006, 0.006, 0.0008) for dy in (-0.002, 0.0, 0.002)])
     depth, bbox = render(np.concatenate([vessel, handle]), pose)
-    grasp = grasp_from_depth(depth, K, pose, bbox, "mug")
-    assert grasp.approach == "side"
-    assert grasp.measure.top > 0.1  # the box's top is the handle's
-    assert grasp.position[2] <= 0.08 - 0.012 + 1e-6
+    g = grasp(side_band, depth, pose, bbox, "mug")
+    assert g.kind == "side"
+    assert g.top_z > 0.1  # the box's top is the handle's
+    assert g.position[2] <= 0.08 - 0.012 + 1e-6

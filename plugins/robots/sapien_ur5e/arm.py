@@ -1,0 +1,204 @@
+"""The arm's moves for the robot plugin: to the observation pose, into a grasp and up, over a bin and open.
+
+:class:`Arm` steps the simulation for everything after the settling, and counts its simulated
+seconds (``seconds``, since the reset, settling included).  A loaded arm moves at half its speed
+limits: a swing at full speed flings fruit out of the jaws.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .motion import MotionPlanner, PlanningError, actuate_gripper, execute_trajectory, hold, time_parameterize
+from .outcome import HOLD_MIN_OPENING, holds_a_wall
+from .retries import APPROACH_TILTS, tilted
+from .robot_world import AREAS
+from .rotations import matrix_to_quat, quat_to_matrix, yaw_matrix
+from .ur5e_agent import REST_QPOS
+
+__all__ = ["Arm", "PREGRASP_DISTANCE"]
+
+OBSERVE_TOLERANCE = 0.02  # rad: the arm counts as at the observation pose within this
+PREGRASP_DISTANCE = 0.10
+LIFT_HEIGHT = 0.15
+CARRY_HEIGHT = 0.22
+CARRY_SPEED_SCALE = 0.5
+JAW_CLOSE_TARGET = -0.01  # per side; past closed keeps squeezing with the force limit
+# cutlery, whether pinched across a handle's 4.5 mm or gripped by its 11-24 mm wide edges:
+# squeezing past closed pushes the pads through so thin a piece in the solver; a target of closed
+# still presses with the jaws' stiffness (about 9 N)
+CUTLERY_SQUEEZE_TARGET = 0.0
+
+
+def _numpy(x) -> np.ndarray:
+    return x.cpu().numpy() if hasattr(x, "cpu") else np.asarray(x)
+
+
+class Arm:
+    """The UR5e of ``env`` (the env lasts; its agent and scene are rebuilt by every reset)."""
+
+    def __init__(self, env):
+        self.env = env
+        self.seconds = 0.0
+        self._planner = None
+
+    def reset(self, settle_seconds: float) -> None:
+        """A new scene: the clock starts at its settling time, the planner is rebuilt for it."""
+        self.seconds = float(settle_seconds)
+        self._planner = None
+
+    @property
+    def planner(self) -> MotionPlanner:
+        if self._planner is None:
+            planner = MotionPlanner(base_pose=self.env.agent.robot.pose)
+            for name, (half, p) in self.env.planning_boxes().items():
+                planner.add_box(name, half, (np.asarray(p, dtype=float), np.array([1.0, 0, 0, 0])))
+            self._planner = planner
+        return self._planner
+
+    def qpos(self) -> np.ndarray:
+        return self.env.agent.arm_qpos()
+
+    def base_xy(self) -> tuple[float, float]:
+        p = _numpy(self.env.agent.robot.pose.p).reshape(-1)
+        return float(p[0]), float(p[1])
+
+    # ------------------------------------------------------------------ moves
+    def hold(self, seconds: float) -> None:
+        self.seconds += hold(self.env, seconds)
+
+    def _run(self, traj, gripper=None) -> None:
+        self.seconds += execute_trajectory(self.env, traj, gripper=gripper).sim_seconds
+
+    def _jaws(self, per_side: float) -> None:
+        self.seconds += actuate_gripper(self.env, per_side).sim_seconds
+
+    def _line(self, q, pose):
+        try:
+            return self.planner.plan_line(q, pose)
+        except PlanningError:
+            # the last centimetres to an object touch what lies around it; the planner's boxes
+            # know only the table and bins, so a collision here is the table edge at worst
+            return self.planner.plan_line(q, pose, check_collisions=False)
+
+    def go_to_view(self, qpos=None) -> None:
+        """To the observation pose (``qpos``: the wide look's, default the usual one)."""
+        qpos = REST_QPOS[:6] if qpos is None else qpos
+        if bool(np.abs(self.qpos() - qpos).max() < OBSERVE_TOLERANCE):
+            return
+        try:
+            traj = self.planner.plan_to_qpos(self.qpos(), qpos)
+        except PlanningError:
+            # a collision-free path home is not always found from an odd pose; the direct joint
+            # move is what a teach pendant's "home" would do
+            traj = time_parameterize(np.stack([self.qpos(), qpos]))
+        self.seconds += execute_trajectory(self.env, traj).sim_seconds
+
+    def reach(self, groups):
+        """(candidate, pre-grasp arm pose, lean in degrees) of the first group the arm reaches, or None.
+
+        Straight down first, then leaning away from the robot (:data:`.retries.APPROACH_TILTS`);
+        within a group the candidate whose pre-grasp is nearest the arm's pose in joint space.
+        """
+        planner = self.planner
+        q_start = self.qpos()
+        chosen = None
+        for tilt in APPROACH_TILTS:
+            for group in groups:
+                for candidate in group:
+                    if tilt and candidate.kind == "handle_end":
+                        continue  # its approach runs along the handle: leaning it would miss the handle
+                    candidate = tilted(candidate, tilt, self.base_xy()) if tilt else candidate
+                    planner.set_gripper_opening(candidate.opening)
+                    q_pre = planner.ik(candidate.offset(PREGRASP_DISTANCE), seed=q_start)
+                    if q_pre is None:
+                        continue
+                    q_grasp = planner.ik(candidate.pose(), seed=q_pre)
+                    if q_grasp is None:
+                        continue
+                    if chosen is None or np.abs(q_pre - q_start).sum() < np.abs(chosen[1] - q_start).sum():
+                        chosen = (candidate, q_pre)
+                if chosen is not None:
+                    break
+            if chosen is not None:
+                return chosen[0], chosen[1], tilt
+        return None
+
+    def take(self, candidate, q_pre, destination: str, detail: dict, cutlery: bool = False) -> bool | None:
+        """Grasp and lift; held, carry to ``destination``'s bin and let go.  Whether the jaws held
+        something after the lift, None where a move could not be planned (``detail["planning_error"]``)."""
+        try:
+            held = self.grasp_and_lift(candidate, q_pre, detail, cutlery=cutlery)
+            if held:
+                self.carry_and_release(candidate, destination, detail)
+        except PlanningError as exc:
+            detail["planning_error"] = str(exc)
+            held = None
+        return held
+
+    def grasp_and_lift(self, candidate, q_pre, detail: dict, cutlery: bool = False) -> bool:
+        """Open, approach, close and lift; whether the jaws still hold something after the lift."""
+        agent = self.env.agent
+        self._jaws(candidate.opening / 2)
+        self._run(self.planner.plan_to_qpos(agent.arm_qpos(), q_pre))
+        self._run(self._line(agent.arm_qpos(), candidate.pose()))
+        self._jaws(CUTLERY_SQUEEZE_TARGET if cutlery else JAW_CLOSE_TARGET)
+        closed = agent.gripper_opening()
+        detail["closed_opening"] = round(closed, 4)
+        thin = holds_a_wall(candidate, closed)
+        if closed < HOLD_MIN_OPENING or thin:
+            if thin:
+                # a fruit's body cannot squeeze to a fraction of its width: the pads caught a thin
+                # wall, that of the bowl or plate it lies in, and lifting would take that along
+                detail["slip"] = (f"the jaws closed on something thin ({1000 * closed:.0f} mm for a "
+                                  f"{1000 * candidate.object_width:.0f} mm wide object): the wall of what it lies in")
+            # open before retreating: a thin handle wedged between the pads would come along
+            self._jaws(candidate.opening / 2)
+            self._run(self._line(agent.arm_qpos(), candidate.offset(PREGRASP_DISTANCE)))
+            return False
+        p, q = candidate.pose()
+        self._run(self._line(agent.arm_qpos(), (p + np.array([0.0, 0.0, LIFT_HEIGHT]), q)))
+        self.hold(0.2)
+        detail["lifted_opening"] = round(agent.gripper_opening(), 4)
+        if agent.gripper_opening() < HOLD_MIN_OPENING:
+            detail["slip"] = "the object slipped out of the gripper during the lift"
+            # a knife wedged in the closed pads reads as nothing held: let go of it here, not over a bin
+            self._jaws(candidate.opening / 2)
+            return False
+        return True
+
+    def carry_and_release(self, candidate, destination: str, detail: dict) -> None:
+        """Over the bin of ``destination`` ("target" or "non_target") and open."""
+        area_xy = AREAS[destination]
+        agent = self.env.agent
+        planner = self.planner
+        base = np.asarray(self.base_xy())
+        p_now, q_now = planner.fk(agent.arm_qpos())
+        planner.set_gripper_opening(max(agent.gripper_opening(), 0.0))
+        # first the grasp turned about the base's vertical axis (the arm keeps its shape, the pan
+        # moves), then other headings and heights over the bin: any of them drops the load in
+        yaw0 = math.atan2(area_xy[1] - base[1], area_xy[0] - base[0]) - math.atan2(p_now[1] - base[1], p_now[0] - base[0])
+        goal = None
+        for height in (CARRY_HEIGHT, CARRY_HEIGHT + 0.1):
+            for extra in (0.0, 0.5, -0.5, 1.0, -1.0, 1.57, -1.57):
+                yaw = yaw0 + extra
+                place = (np.array([area_xy[0], area_xy[1], height]), matrix_to_quat(yaw_matrix(yaw) @ quat_to_matrix(q_now)))
+                goal = planner.ik(place, seed=agent.arm_qpos())
+                if goal is not None:
+                    break
+            if goal is not None:
+                break
+        if goal is None:
+            detail["place"] = "no IK over the bin: swung the pan only"
+            goal = agent.arm_qpos().copy()
+            goal[0] += yaw0
+        path = planner.plan_path(agent.arm_qpos(), goal)
+        self._run(time_parameterize(path, CARRY_SPEED_SCALE * planner.velocity_limits,
+                                    CARRY_SPEED_SCALE * planner.acceleration_limits))
+        detail["carried_opening"] = round(agent.gripper_opening(), 4)
+        if agent.gripper_opening() < HOLD_MIN_OPENING:
+            detail["slip"] = "the object fell out of the gripper during the carry"
+        self._jaws(candidate.opening / 2 + 0.01)
+        self.hold(0.4)
