@@ -27,7 +27,8 @@ def main(argv=None) -> int:
 
     import plugins.robots.sapien_ur5e.world.dining_table_env  # noqa: F401  (registers the env)
     from plugins.robots.sapien_ur5e import ur5e_agent as ua
-    from plugins.robots.sapien_ur5e.motion import MotionPlanner, actuate_gripper, execute_trajectory
+    from plugins.robots.sapien_ur5e.motion import MotionPlanner
+    from plugins.robots.sapien_ur5e.tracking import actuate_gripper, execute_trajectory
 
     top_down = np.array([0.0, 1.0, 0.0, 0.0])
     planner = MotionPlanner(base_pose=([-0.62, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0]))

@@ -15,7 +15,8 @@ from mani_skill.utils.registration import register_env  # noqa: E402
 from mani_skill.utils.structs.types import SceneConfig, SimConfig  # noqa: E402
 
 from plugins.robots.sapien_ur5e import ur5e_agent as ua  # noqa: E402
-from plugins.robots.sapien_ur5e.motion import MotionPlanner, actuate_gripper, execute_trajectory, hold  # noqa: E402
+from plugins.robots.sapien_ur5e.motion import MotionPlanner  # noqa: E402
+from plugins.robots.sapien_ur5e.tracking import actuate_gripper, execute_trajectory, hold  # noqa: E402
 
 BOX_ENV = "UR5eBoxLift-test"
 BOX_HALF = 0.025

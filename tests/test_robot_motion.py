@@ -12,13 +12,8 @@ pytest.importorskip("toppra")
 torch = pytest.importorskip("torch")
 
 from plugins.robots.sapien_ur5e import ur5e_agent as ua  # noqa: E402
-from plugins.robots.sapien_ur5e.motion import (  # noqa: E402
-    MotionPlanner,
-    PlanningError,
-    actuate_gripper,
-    execute_trajectory,
-    time_parameterize,
-)
+from plugins.robots.sapien_ur5e.motion import MotionPlanner, PlanningError, time_parameterize  # noqa: E402
+from plugins.robots.sapien_ur5e.tracking import actuate_gripper, execute_trajectory  # noqa: E402
 
 BASE = ([-0.62, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0])  # the dining table's ROBOT_BASE_POSE
 TOP_DOWN = np.array([0.0, 1.0, 0.0, 0.0])  # TCP z (approach) pointing down

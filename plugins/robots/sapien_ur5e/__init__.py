@@ -7,8 +7,8 @@
 - the robot: :mod:`.robot_plugin` (the plugin's verbs), delegating to :mod:`.scene_options`,
   :mod:`.camera` (frames, the wide look), :mod:`.grasp` (grasps from depth), :mod:`.retries`,
   :mod:`.arm` (its moves), :mod:`.outcome` (what a grasp did) and :mod:`.step_report`; beneath
-  them :mod:`.robot_world` (the table with the arm and the drop-off bins), :mod:`.ur5e_agent`
-  and :mod:`.motion`
+  them :mod:`.robot_world` (the table with the arm and the drop-off bins), :mod:`.ur5e_agent`,
+  :mod:`.motion` and :mod:`.tracking`
 
 Submodules are imported on demand: importing this package loads no simulator.
 """

@@ -11,11 +11,12 @@ import math
 
 import numpy as np
 
-from .motion import MotionPlanner, PlanningError, actuate_gripper, execute_trajectory, hold, time_parameterize
+from .motion import MotionPlanner, PlanningError, time_parameterize
 from .outcome import HOLD_MIN_OPENING, holds_a_wall
 from .retries import APPROACH_TILTS, tilted
 from .robot_world import AREAS
 from .rotations import matrix_to_quat, quat_to_matrix, yaw_matrix
+from .tracking import actuate_gripper, execute_trajectory, hold
 from .ur5e_agent import REST_QPOS
 
 __all__ = ["Arm", "PREGRASP_DISTANCE"]

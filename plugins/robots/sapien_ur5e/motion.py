@@ -1,5 +1,5 @@
-"""Motion for the UR5e: IK and collision-aware planning (mplib), time-optimal
-parameterisation (toppra) and PD joint tracking in the simulator.
+"""Motion for the UR5e: IK and collision-aware planning (mplib) and time-optimal
+parameterisation (toppra); :mod:`.tracking` runs the trajectories in the simulator.
 
 The pieces, in the order a grasp uses them::
 
@@ -8,8 +8,8 @@ The pieces, in the order a grasp uses them::
     q_goal = planner.ik(grasp_pose, seed=q_now)                  # 6 arm joints or None
     traj = planner.plan_to_qpos(q_now, q_goal)                   # RRTConnect (or a straight joint line) + TOPP
     line = planner.plan_line(q_goal, lift_pose)                  # straight Cartesian line for approach / lift
-    report = execute_trajectory(env, traj, gripper=0.07)        # PD tracking, simulated seconds
-    report = actuate_gripper(env, 0.0)                           # close the jaws
+    report = tracking.execute_trajectory(env, traj, gripper=0.07)  # PD tracking, simulated seconds
+    report = tracking.actuate_gripper(env, 0.0)                    # close the jaws
 
 Poses are ``(position (3,), quaternion (4,) wxyz)`` of the TCP (the point
 between the finger pads) in the world frame, or a ``sapien.Pose``.
@@ -33,14 +33,12 @@ import numpy as np
 import toppra as ta
 import toppra.algorithm as algo
 import toppra.constraint as constraint
-import torch
 from mplib.pymp.collision_detection import fcl
 
 from .rotations import matrix_to_quat, quat_to_matrix
 from .ur5e_agent import (
     ARM_JOINTS,
     GRIPPER_MAX_OPENING,
-    GRIPPER_SPEED,
     JOINT_ACCELERATION_LIMITS,
     JOINT_VELOCITY_LIMITS,
     PLANNING_SRDF_PATH,
@@ -51,12 +49,8 @@ from .ur5e_agent import (
 __all__ = [
     "PlanningError",
     "Trajectory",
-    "ExecutionReport",
     "MotionPlanner",
     "time_parameterize",
-    "execute_trajectory",
-    "actuate_gripper",
-    "hold",
     "pose_tuple",
 ]
 
@@ -104,15 +98,6 @@ class Trajectory:
         q = (1 - w) * self.positions[k] + w * self.positions[k + 1]
         qd = (1 - w) * self.velocities[k] + w * self.velocities[k + 1]
         return q, qd
-
-
-@dataclass(frozen=True)
-class ExecutionReport:
-    sim_seconds: float  # simulated time the motion took, settling included
-    wall_seconds: float
-    final_error: float  # max |q - goal| over the arm joints at the end, rad
-    max_tracking_error: float  # max |q - q_ref| during the motion, rad
-    steps: int
 
 
 def pose_tuple(pose) -> tuple[np.ndarray, np.ndarray]:
@@ -400,113 +385,3 @@ class MotionPlanner:
         # the Cartesian line is already dense; densifying further would only round it off less
         traj = time_parameterize(path, self.velocity_limits, self.acceleration_limits, densify=None)
         return Trajectory(traj.times, traj.positions, traj.velocities, waypoints=path, planning_seconds=planning, topp_seconds=traj.topp_seconds)
-
-
-# ---------------------------------------------------------------------- execution in the simulator
-
-
-def _agent_parts(env):
-    base = env.unwrapped if hasattr(env, "unwrapped") else env
-    return base, base.agent
-
-
-def _numpy(x) -> np.ndarray:
-    return x.cpu().numpy() if hasattr(x, "cpu") else np.asarray(x)
-
-
-def _gripper_target(agent) -> float:
-    controller = agent.controller.controllers["gripper"]
-    return float(_numpy(controller._target_qpos).reshape(-1)[0])
-
-
-def _arm_target(agent) -> np.ndarray:
-    return _numpy(agent.controller.controllers["arm"]._target_qpos).reshape(-1)[:ARM_DOF].astype(np.float64)
-
-
-def _send(agent, q: np.ndarray, qd: np.ndarray, gripper: float) -> None:
-    if agent.control_mode == "pd_joint_pos_vel":
-        action = np.concatenate([q, qd, [gripper]])
-    else:
-        action = np.concatenate([q, [gripper]])
-    agent.set_action(torch.as_tensor(action[None], dtype=torch.float32))
-
-
-def _sim_step(base, agent) -> None:
-    agent.before_simulation_step()
-    base.scene.step()
-
-
-def execute_trajectory(env, trajectory: Trajectory, *, gripper: float | None = None, settle_tolerance: float = 2e-3,
-                       max_settle_s: float = 0.5) -> ExecutionReport:
-    """Track ``trajectory`` with the arm's PD controller, one target per physics step.
-
-    ``gripper`` is the jaw target (metres per side, the controller's unit);
-    None keeps the current one.  The sim is stepped directly (no observation
-    or rendering per step).  After the trajectory the final target is held
-    until every arm joint is within ``settle_tolerance`` rad of the goal and
-    nearly at rest, or ``max_settle_s`` passed.  Simulated seconds include
-    that settling.
-    """
-    base, agent = _agent_parts(env)
-    started = time.perf_counter()
-    dt = 1.0 / base.sim_freq
-    jaw = _gripper_target(agent) if gripper is None else float(gripper)
-    steps = 0
-    worst = 0.0
-    n = int(math.ceil(trajectory.duration / dt))
-    for k in range(1, n + 1):
-        q_ref, qd_ref = trajectory.sample(k * dt)
-        _send(agent, q_ref, qd_ref, jaw)
-        _sim_step(base, agent)
-        steps += 1
-        worst = max(worst, float(np.abs(agent.arm_qpos() - q_ref).max()))
-    goal = trajectory.goal
-    _send(agent, goal, np.zeros(ARM_DOF), jaw)
-    for _ in range(int(max_settle_s / dt)):
-        q = agent.arm_qpos()
-        qd = _numpy(agent.robot.get_qvel()).reshape(-1)[:ARM_DOF]
-        if np.abs(q - goal).max() < settle_tolerance and np.abs(qd).max() < 0.02:
-            break
-        _sim_step(base, agent)
-        steps += 1
-    final = float(np.abs(agent.arm_qpos() - goal).max())
-    return ExecutionReport(sim_seconds=steps * dt, wall_seconds=time.perf_counter() - started, final_error=final,
-                           max_tracking_error=worst, steps=steps)
-
-
-def actuate_gripper(env, target: float, *, speed: float = GRIPPER_SPEED, max_s: float = 1.5, stall_s: float = 0.1) -> ExecutionReport:
-    """Move the jaws to ``target`` (metres per side, below 0 squeezes) at ``speed``, arm held.
-
-    Stops when the jaws reach the target or have not moved for ``stall_s``
-    (they closed on an object).  ``final_error`` is the remaining jaw error in metres.
-    """
-    base, agent = _agent_parts(env)
-    started = time.perf_counter()
-    dt = 1.0 / base.sim_freq
-    hold_q = _arm_target(agent)
-    jaw = _gripper_target(agent)
-    steps = 0
-    still = 0
-    last = agent.gripper_opening()
-    for _ in range(int(max_s / dt)):
-        jaw += float(np.clip(target - jaw, -speed * dt, speed * dt))
-        _send(agent, hold_q, np.zeros(ARM_DOF), jaw)
-        _sim_step(base, agent)
-        steps += 1
-        opening = agent.gripper_opening()
-        reached = abs(opening / 2 - max(target, 0.0)) < 5e-4
-        still = still + 1 if abs(opening - last) < 2e-5 else 0
-        last = opening
-        if (reached and jaw == target) or (jaw == target and still * dt >= stall_s):
-            break
-    return ExecutionReport(sim_seconds=steps * dt, wall_seconds=time.perf_counter() - started,
-                           final_error=abs(agent.gripper_opening() / 2 - max(target, 0.0)), max_tracking_error=0.0, steps=steps)
-
-
-def hold(env, seconds: float) -> float:
-    """Step the sim with the current targets for ``seconds``; returns simulated seconds."""
-    base, agent = _agent_parts(env)
-    steps = int(round(seconds * base.sim_freq))
-    for _ in range(steps):
-        _sim_step(base, agent)
-    return steps / base.sim_freq
