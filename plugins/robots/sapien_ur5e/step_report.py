@@ -14,7 +14,10 @@ import json
 from pathlib import Path
 from typing import Any, Sequence
 
+import cv2
 import numpy as np
+
+from executive.messages import MessageError, Plan, SceneGraph
 
 __all__ = ["draw_step", "chain_lines", "write_robot_step"]
 
@@ -30,8 +33,6 @@ def _centre(bbox) -> tuple[int, int]:
 
 
 def _dashed(image, p0, p1, colour, thickness=2, dash=8) -> None:
-    import cv2
-
     p0, p1 = np.asarray(p0, float), np.asarray(p1, float)
     length = float(np.linalg.norm(p1 - p0))
     n = max(1, int(length // dash))
@@ -56,8 +57,6 @@ def chain_lines(chain: Sequence[Any], categories: dict[int, str] | None = None) 
 def draw_step(rgb: np.ndarray, scene: Any = None, *, highlight=None, title: str = "", lines: Sequence[str] = (),
               panel_width: int = 300) -> np.ndarray:
     """One Fig. 7 panel as an RGB uint8 image (the camera image plus a text column on its right)."""
-    import cv2
-
     image = np.ascontiguousarray(rgb.copy())
     scale = max(0.35, image.shape[0] / 900)
     if scene is not None:
@@ -94,8 +93,6 @@ PLAN_FILE = "current_plan.json"
 
 def _read_perceived(steps: Path):
     """The executive's latest perceived SceneGraph and Plan in ``steps/``, when it writes them."""
-    from executive.messages import MessageError, Plan, SceneGraph
-
     try:
         scene = SceneGraph.load(steps / PERCEIVED_SCENE_FILE)
         plan = Plan.from_dict(json.loads((steps / PLAN_FILE).read_text()))
@@ -111,8 +108,6 @@ def write_robot_step(report_dir: Path, step: int, observation, truth, action, re
     left them in ``steps/current_scene.json`` / ``current_plan.json`` for this grasp; otherwise
     the simulator's ground-truth SRT (marked privileged) and the action alone.
     """
-    import cv2
-
     steps = Path(report_dir) / "steps"
     steps.mkdir(parents=True, exist_ok=True)
     scene, plan = _read_perceived(steps)
