@@ -425,3 +425,12 @@ def test_a_side_grasp_holds_the_body_under_a_handle_standing_up_out_of_it():
     assert g.kind == "side"
     assert g.top_z > 0.1  # the box's top is the handle's
     assert g.position[2] <= 0.08 - 0.012 + 1e-6
+
+
+def test_every_grasp_table_gives_every_category_known_strategies():
+    from plugins.robots.sapien_ur5e.grasp.strategies import GRASP_TABLES, STRATEGIES
+    from plugins.robots.sapien_ur5e.world.tableware import CATEGORIES
+
+    for table in GRASP_TABLES.values():
+        assert set(table.rows) == set(CATEGORIES)
+        assert all(row and set(row) <= set(STRATEGIES) for row in table.rows.values())

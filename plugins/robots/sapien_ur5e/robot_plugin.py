@@ -107,7 +107,8 @@ class SapienUR5eRobot(RobotPlugin):
         self._env = make_env(num_objects=self.scene_options.object_range,
                              clutter_probability=self.scene_options.clutter_probability, settle_time=self.settle_time)
         self._arm = Arm(self._env)
-        self._camera = WristCamera(self.image_size, self.camera_noise, self.rng)
+        if self._camera is None:  # its looks outlast a closed env, as the noise draws do
+            self._camera = WristCamera(self.image_size, self.camera_noise, self.rng)
 
     @property
     def env(self):
@@ -119,7 +120,9 @@ class SapienUR5eRobot(RobotPlugin):
         if self._env is None:
             self._start()
         config, plan = self.scene_options.for_reset(spec)
-        options = {"sampler_config": config} if plan is None else {"sampler_config": config, "plan": plan}
+        options = {"sampler_config": config}
+        if plan is not None:
+            options["plan"] = plan
         self._env.reset(seed=int(spec.seed), options=options)
         self._seed = int(spec.seed)
         self._arm.reset(self._env.settle_report.get("seconds", 0.0))
