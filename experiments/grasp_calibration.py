@@ -112,7 +112,7 @@ def carry_plan(supporter: str, kind: str, seed: int, x_range=(-0.15, 0.1), y_ran
     """The setup ``(supporter, kind)`` of :data:`CARRY_SETUPS` at a seeded place and heading."""
     import numpy as np
 
-    from plugins.robots.sapien_ur5e.scene_sampler import pattern_plan
+    from plugins.robots.sapien_ur5e.world.scene_sampler import pattern_plan
 
     pattern, children = CARRY_SETUPS[(supporter, kind)]
     rng = np.random.default_rng(seed)
@@ -143,7 +143,8 @@ def measure_carry(setups, trials: int, seed: int, image_size=(640, 480), progres
     outcomes, and the same per kind of child (``kinds``: ``{kind: {..., "children": categories}}``)."""
     from executive.messages import GraspAction
 
-    from plugins.robots.sapien_ur5e.robot_plugin import ONLY_LOAD_LIFTED, SapienUR5eRobot
+    from plugins.robots.sapien_ur5e.outcome import ONLY_LOAD_LIFTED
+    from plugins.robots.sapien_ur5e.robot_plugin import SapienUR5eRobot
 
     robot = SapienUR5eRobot(objects=2, image_width=image_size[0], image_height=image_size[1], seed=seed)
     results: dict = {}
@@ -409,7 +410,7 @@ class CalibrateGrasps(Command):
                                  "which `executive run` hands to the planner")
 
     def run(self, args: argparse.Namespace) -> int:
-        from plugins.robots.sapien_ur5e.tableware import CATEGORIES
+        from plugins.robots.sapien_ur5e.world.tableware import CATEGORIES
 
         categories = CATEGORIES if not args.categories else tuple(c.strip() for c in args.categories.split(",") if c.strip())
         unknown = [c for c in categories if c not in CATEGORIES]

@@ -12,13 +12,8 @@ pytest.importorskip("toppra")
 torch = pytest.importorskip("torch")
 
 from plugins.robots.sapien_ur5e import ur5e_agent as ua  # noqa: E402
-from plugins.robots.sapien_ur5e.motion import (  # noqa: E402
-    MotionPlanner,
-    PlanningError,
-    actuate_gripper,
-    execute_trajectory,
-    time_parameterize,
-)
+from plugins.robots.sapien_ur5e.motion import MotionPlanner, PlanningError, time_parameterize  # noqa: E402
+from plugins.robots.sapien_ur5e.tracking import actuate_gripper, execute_trajectory  # noqa: E402
 
 BASE = ([-0.62, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0])  # the dining table's ROBOT_BASE_POSE
 TOP_DOWN = np.array([0.0, 1.0, 0.0, 0.0])  # TCP z (approach) pointing down
@@ -108,7 +103,7 @@ def test_planning_into_the_table_fails(planner):
 @pytest.fixture(scope="module")
 def env():
     gym = pytest.importorskip("gymnasium")
-    import plugins.robots.sapien_ur5e.dining_table_env  # noqa: F401
+    import plugins.robots.sapien_ur5e.world.dining_table_env  # noqa: F401
 
     env = gym.make("DiningTable-v1", robot_uids=ua.AGENT_UID, sim_backend="cpu", render_backend="cpu", obs_mode="none",
                    num_objects=(1, 1), settle_time=0.3)
