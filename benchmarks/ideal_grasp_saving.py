@@ -24,7 +24,8 @@ import numpy as np
 from plugins.planners.hsrn_pomdp import HsrnPomdpPlanner
 from plugins.planners.traversal import TraversalPlanner
 from plugins.robots.sapien_ur5e import CAPABILITIES_FILE as UR5E_CAPABILITIES
-from experiments.episode_table import _percent_saved, ideal_grasps, table3_scenes
+from experiments.episode_outcomes import percent_saved
+from experiments.episode_table import ideal_grasps, table3_scenes
 from plugins.robots.sapien_ur5e.robot_plugin import SapienUR5eRobot
 from plugins.robots.sapien_ur5e.world.scene_sampler import SCENE_SETS
 
@@ -60,7 +61,7 @@ def main() -> int:
         base = float(np.mean([r[task]["traversal"] for r in rows]))
         ours = float(np.mean([r[task]["hsrn_pomdp"] for r in rows]))
         summary[task] = {"traversal": round(base, 3), "hsrn_pomdp": round(ours, 3),
-                         "saved_percent": _percent_saved(ours, base)}
+                         "saved_percent": percent_saved(ours, base)}
     mean_saved = round(float(np.mean([summary[t]["saved_percent"] for t in TASKS])), 2)
     print(f"| task | traversal | hsrn_pomdp | saved % |\n|---|---|---|---|")
     for task in TASKS:

@@ -26,28 +26,8 @@ the relation-spread form of ``moderate_table1``; our detections are the true obj
 or mislocalised ones, never extra ones, so OP >= OR here while VMRN's OP is 1 point below its OR).
 ``light`` is clearly better than the paper.  ``missed_detection`` sets the OP - OR gap (missed
 objects drop predictions and ground-truth pairs alike only in OR).  ``python -m
-experiments.noise_calibration`` prints (400 scenes, 8-12 objects, seed 123; TC: hsrn_greedy AR_w on
-table clearing, closed loop):
-
-=====================  ======  ======  ======  ======  =======  ======  ========  =======
-level                  OR      OP      IA      TC      flipped  missed  reversed  phantom
-=====================  ======  ======  ======  ======  =======  ======  ========  =======
-light                  88.44   89.36   62.25   97.00     0.1 %   0.0 %    0.4 %    0.0 %
-moderate               72.56   73.32   27.75   91.50     0.4 %   0.3 %    0.8 %    0.0 %
-heavy                  65.50   66.08   21.50   38.50     7.5 %  12.4 %    6.2 %    1.4 %
-moderate_table1        73.23   74.00   26.75   41.50     6.7 %   8.1 %    3.1 %    0.9 %
-light_table1           94.38   94.83   51.75   66.50     5.0 %   2.7 %    0.6 %    0.4 %
-independent_moderate   93.20   97.83   33.25   50.00    10.2 %   4.3 %    0.8 %    0.7 %
-independent_light      97.27   99.30   65.75   74.00     5.1 %   1.3 %    0.1 %    0.2 %
-independent_heavy      86.58   95.95   11.25   32.75    12.6 %   9.3 %    2.3 %    1.3 %
-paper HSRN             72.84   73.53   26.85   90.81
-paper VMRN             66.78   65.82   21.40
-=====================  ======  ======  ======  ======  =======  ======  ========  =======
-
-(flipped / missed / reversed: argmax errors as a share of true relations; phantom: share of
-unrelated pairs, from :func:`corruption_rates`, seed 0; they ignore mislocalised boxes.)  The
-calibration holds for the paper's 8-12-object range; on the evaluation's 3-12-object scenes the
-same levels give other values (``python -m experiments.planner_diagnostics`` prints them).
+experiments.noise_calibration`` prints each level's figures; docs/results.md ("Perception noise
+levels") holds the table.
 """
 
 from __future__ import annotations

@@ -412,7 +412,7 @@ def test_step_record_uses_the_perceived_scene_and_chain_the_executive_leaves(tmp
 
 
 def test_paired_time_saving_compares_only_tasks_both_planners_completed():
-    from experiments.episode_table import _paired_saving
+    from experiments.episode_outcomes import paired_saving
 
     def ep(planner, seed, success, sim_s):
         return {"task": "ST", "planner": planner, "seed": seed, "success": success, "sim_s": sim_s}
@@ -420,7 +420,7 @@ def test_paired_time_saving_compares_only_tasks_both_planners_completed():
     episodes = [ep("traversal", 0, True, 20.0), ep("hsrn_pomdp", 0, True, 15.0),
                 ep("traversal", 1, True, 30.0), ep("hsrn_pomdp", 1, False, 90.0),  # ours failed: left out
                 ep("traversal", 2, False, 80.0), ep("hsrn_pomdp", 2, True, 10.0)]  # baseline failed: left out
-    paired = _paired_saving(episodes, ["ST", "MT"], "hsrn_pomdp", "traversal")
+    paired = paired_saving(episodes, ["ST", "MT"], "hsrn_pomdp", "traversal")
     assert paired["ST"]["scenes"] == 1 and paired["ST"]["percent"] == 25.0
     assert "MT" not in paired and paired["mean"] == 25.0
 
@@ -488,18 +488,18 @@ def test_a_calibration_where_no_carry_kept_its_child_still_writes_valid_rates(tm
 
 
 def test_a_success_that_put_a_non_target_with_the_targets_is_not_clean():
-    from experiments.episode_table import _summarise
+    from experiments.episode_outcomes import summarise
 
     def ep(success, misplaced):
         return {"task": "MT", "planner": "traversal", "seed": 0, "success": success, "grasps": 3, "sim_s": 20.0,
                 "wall_s": 5.0, "non_targets_in_target_area": misplaced}
 
-    row = _summarise([ep(True, 0), ep(True, 2), ep(False, 0)], ["MT"], ["traversal"])["MT"]["traversal"]
+    row = summarise([ep(True, 0), ep(True, 2), ep(False, 0)], ["MT"], ["traversal"])["MT"]["traversal"]
     assert row["successes"] == 2 and row["clean_successes"] == 1 and row["episodes"] == 3
 
 
 def test_failed_episodes_are_listed_with_their_cause():
-    from experiments.episode_table import failure_cause
+    from experiments.episode_outcomes import failure_cause
 
     budget = {"seed": 3, "task": "ST", "planner": "hsrn_pomdp", "grasps": 15, "status": "FAILURE", "placements": {},
               "objects": {"3": "obj03_saucer"},
