@@ -28,6 +28,16 @@ class Frame:
     segmentation: np.ndarray  # (H, W) env object index per pixel, -1 for the rest
     intrinsics: np.ndarray  # (3, 3)
     camera_pose: np.ndarray  # (4, 4) world from camera, OpenCV axes
+    robot_mask: np.ndarray | None = None  # (H, W) bool: the robot's own links (the gripper's fingers)
+
+
+def _robot_pixels(env, segment_ids: np.ndarray | None) -> np.ndarray | None:
+    """Which pixels show one of the robot's own links (None where the env has no robot)."""
+    agent = getattr(env, "agent", None)
+    if segment_ids is None or agent is None:
+        return None
+    ids = [int(np.asarray(link.per_scene_id).reshape(-1)[0]) for link in agent.robot.get_links()]
+    return np.isin(segment_ids, ids)
 
 
 class WristCamera:
@@ -45,18 +55,21 @@ class WristCamera:
         """The wrist camera's frame at the image size, with the depth noise."""
         view = capture_view(env, env._sensors["wrist_camera"])
         rgb, depth, segmentation, intrinsics, camera_pose = view.rgb, view.depth_mm, view.segmentation, view.intrinsics, view.camera_pose
+        robot = _robot_pixels(env, view.segment_ids)
         width, height = self.image_size
         if (width, height) != (rgb.shape[1], rgb.shape[0]):
             sx, sy = width / rgb.shape[1], height / rgb.shape[0]
             rgb = cv2.resize(rgb, (width, height), interpolation=cv2.INTER_AREA)
             depth = cv2.resize(depth, (width, height), interpolation=cv2.INTER_NEAREST)
             segmentation = cv2.resize(segmentation, (width, height), interpolation=cv2.INTER_NEAREST)
+            if robot is not None:
+                robot = cv2.resize(robot.astype(np.uint8), (width, height), interpolation=cv2.INTER_NEAREST).astype(bool)
             intrinsics = intrinsics.copy()
             intrinsics[0, :] *= sx
             intrinsics[1, :] *= sy
         if self.noise:
             depth = self._depth_noise(depth)
-        return Frame(rgb, depth, segmentation, intrinsics, camera_pose)
+        return Frame(rgb, depth, segmentation, intrinsics, camera_pose, robot)
 
     def _depth_noise(self, depth: np.ndarray) -> np.ndarray:
         """D435i-like: error grows with the square of the range, a few pixels read nothing."""

@@ -150,7 +150,8 @@ class SapienUR5eRobot(RobotPlugin):
         self._segmentation = frame.segmentation
         self._truth = None
         self._observation = Observation(rgb=frame.rgb, depth=frame.depth, intrinsics=frame.intrinsics,
-                                        camera_pose=frame.camera_pose, stamp=round(arm.seconds, 4), frame_id="wrist_camera")
+                                        camera_pose=frame.camera_pose, stamp=round(arm.seconds, 4), frame_id="wrist_camera",
+                                        robot_mask=frame.robot_mask)
         return self._observation
 
     # ------------------------------------------------------------------ ground truth (privileged)

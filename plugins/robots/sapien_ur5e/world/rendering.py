@@ -39,6 +39,7 @@ class View:
     intrinsics: np.ndarray  # (3, 3)
     extrinsics: np.ndarray  # (4, 4) world -> camera, OpenCV axes
     camera_pose: np.ndarray  # (4, 4) camera -> world, OpenCV axes
+    segment_ids: np.ndarray | None = None  # (H, W) int32: the renderer's per-scene entity id of each pixel
 
 
 @dataclass
@@ -117,7 +118,7 @@ def capture_view(env, camera) -> View:
     intrinsics = _numpy(params["intrinsic_cv"][0]).astype(np.float64)
     extr = np.eye(4)
     extr[:3, :] = _numpy(params["extrinsic_cv"][0])
-    return View(rgb, depth, segmentation, intrinsics, extr, np.linalg.inv(extr))
+    return View(rgb, depth, segmentation, intrinsics, extr, np.linalg.inv(extr), seg_ids)
 
 
 def _amodal_area(vertices: np.ndarray, triangles: np.ndarray, world_from_object: np.ndarray, view: View) -> int:
