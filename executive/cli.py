@@ -150,7 +150,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--max-grasps", type=int, default=20, help="grasp guard of the task trees (default: 20)")
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="extra blackboard input")
     p.add_argument("--remote", action="append", default=[], metavar="KIND",
-                   help="do not start this plugin kind locally: it is served by `executive serve` elsewhere")
+                   help="do not start this plugin kind locally: it is served by `executive serve` elsewhere "
+                        "(needs --connect / --listen or a --zenoh-config that names endpoints)")
+    p.add_argument("--expose", action="append", default=[], metavar="KIND",
+                   help="also serve this embedded plugin on the network session, for a remote plugin that calls it "
+                        "(found without the flag when the remote plugin's class is installed here)")
     p.add_argument("--option", "-o", action="append", metavar="KIND.KEY=VALUE", help="plugin option, e.g. robot.objects=4")
     p.add_argument("--tick-period", type=float, default=0.01, help="seconds between ticks (default: 0.01)")
     p.add_argument("--timeout", type=float, default=None, help="give up after this many seconds")

@@ -8,16 +8,20 @@
   and turns ``call_async("planner", "plan", scene, targets)`` into a bus request whose reply is
   decoded back into messages.  Tree action nodes use it, and so do plugins that need a peer
   (the oracle perception asks the robot's ground-truth channel).
-* :class:`PluginSet` starts the embedded plugins of ``executive run`` on their own zenoh
-  session, so that even in one process every call crosses zenoh over loopback TCP.
+* :class:`PluginSet` starts the embedded plugins of ``executive run``.  They and the executive
+  share one private zenoh session with no endpoint (every call still goes through zenoh, but
+  nothing outside the process can reach it).  Only with ``--remote`` is a network session opened,
+  on the endpoints the user gives; an embedded plugin joins it only when a remote plugin calls it
+  (:attr:`Plugin.PEER_KINDS`) or ``--expose`` asks, and every call is routed to the session
+  where its kind lives.
 * :func:`serve_forever` is ``executive serve``.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import signal
+import time
 import sys
 import threading
 from dataclasses import dataclass
@@ -29,9 +33,10 @@ import zenoh
 from .bus.keys import DEFAULT_NAMESPACE, DEFAULT_PREFIX, alive_key, service_key
 from .bus.node import NodeServer
 from .bus.rpc import DEFAULT_MAX_REQUEST_BYTES, CallResult, Client, PendingCall
-from .bus.session import bus_options_from_args, build_config, open_embedded_session, open_session_from_args
+from .bus.session import bus_options_from_args, network_config, open_private_session, open_session_from_args
 from .messages import MessageError
-from .plugins import DEFAULT_PLUGINS, KINDS, VERBS, PeerCalls, Plugin, PluginError, load_plugin, plugin_node_name, with_robot_capabilities
+from .plugins import (DEFAULT_PLUGINS, KINDS, VERBS, PeerCalls, Plugin, PluginError, load_plugin, plugin_class,
+                      plugin_node_name, with_robot_capabilities)
 
 NODE_WAIT_S = 30.0
 
@@ -140,14 +145,30 @@ class PluginCallError(RuntimeError):
 
 
 class PluginCalls(PeerCalls):
-    """Calls the plugins of one run by kind over the bus."""
+    """Calls the plugins of one run by kind over the bus.
+
+    ``routes`` names the client (hence the session) through which each kind is reached; kinds
+    not in it go through ``client``.
+    """
 
     def __init__(self, client: Client, names: Mapping[str, str], namespace: str = DEFAULT_NAMESPACE,
-                 prefix: str = DEFAULT_PREFIX):
+                 prefix: str = DEFAULT_PREFIX, routes: Mapping[str, Client] | None = None):
         self.client = client
+        self.routes = dict(routes or {})
         self.names = {kind: plugin_node_name(name) for kind, name in names.items()}
         self.namespace = namespace
         self.prefix = prefix
+
+    def client_for(self, kind: str) -> Client:
+        return self.routes.get(kind, self.client)
+
+    def clients(self) -> list[Client]:
+        """Every distinct client this object calls through."""
+        found: dict[int, Client] = {}
+        for client in [self.client, *self.routes.values()]:
+            if client is not None:
+                found.setdefault(id(client), client)
+        return list(found.values())
 
     def _verb(self, kind: str, verb: str):
         if kind not in self.names:
@@ -166,7 +187,7 @@ class PluginCalls(PeerCalls):
     def call_async(self, kind: str, verb: str, *args: Any, timeout_s: float = 30.0) -> PendingPluginCall:
         spec = self._verb(kind, verb)
         request = spec.encode_request(*args)
-        return PendingPluginCall(self.client.call_async(self.key(kind, verb), request, timeout_s), spec)
+        return PendingPluginCall(self.client_for(kind).call_async(self.key(kind, verb), request, timeout_s), spec)
 
     def call(self, kind: str, verb: str, *args: Any, timeout_s: float = 30.0) -> Any:
         outcome = self.call_async(kind, verb, *args, timeout_s=timeout_s).wait()
@@ -177,32 +198,25 @@ class PluginCalls(PeerCalls):
 
     def wait_for_nodes(self, kinds: Iterable[str], timeout_s: float = NODE_WAIT_S) -> list[str]:
         """Wait until the nodes of ``kinds`` are alive; returns the kinds still missing."""
-        kinds = list(kinds)
-        if not kinds:
-            return []
-        watcher = self.client.watcher_for(self.alive_key(kinds[0]))
-        watcher.wait_for([self.alive_key(k) for k in kinds], timeout_s)
-        return [k for k in kinds if not watcher.is_alive(self.alive_key(k))]
+        deadline = time.monotonic() + timeout_s
+        groups: dict[int, tuple[Client, list[str]]] = {}
+        for kind in kinds:
+            client = self.client_for(kind)
+            groups.setdefault(id(client), (client, []))[1].append(kind)
+        missing: list[str] = []
+        for client, group in groups.values():
+            watcher = client.watcher_for(self.alive_key(group[0]))
+            watcher.wait_for([self.alive_key(k) for k in group], max(0.0, deadline - time.monotonic()))
+            missing += [k for k in group if not watcher.is_alive(self.alive_key(k))]
+        return [k for k in kinds if k in missing]
 
 
-def _executive_config(bus_args: argparse.Namespace | None, embedded_endpoint: str, remote: bool) -> zenoh.Config:
-    """The executive's own session: what the user asked for, plus the embedded plugins' endpoint.
-
-    With every plugin embedded (not ``remote``) and no bus option given, the session talks to
-    the embedded plugins only and joins no rendezvous, so two runs on one machine never reach
-    each other's plugins (their keys are the same in the default namespace).
-    """
-    options = bus_options_from_args(bus_args) if bus_args is not None else {"listen": None, "connect": None, "config_file": None}
-    lease_ms = options.pop("lease_ms", None)
-    if not remote and not any(options.values()):
-        return build_config(listen=[], connect=[embedded_endpoint], lease_ms=lease_ms)
-    options["lease_ms"] = lease_ms
-    config = build_config(**options)
-    connect = json.loads(config.get_json("connect/endpoints")) or []
-    if isinstance(connect, dict):  # zenoh also accepts per-mode endpoint maps
-        connect = connect.get("peer", [])
-    config.insert_json5("connect/endpoints", json.dumps(list(connect) + [embedded_endpoint]))
-    return config
+def _peer_kinds(kind: str, name: str) -> tuple[str, ...]:
+    """The kinds a (remote) plugin calls, from its class when it is installed here."""
+    try:
+        return tuple(getattr(plugin_class(kind, name), "PEER_KINDS", ()))
+    except PluginError:  # not installed on this machine: --expose says what it needs
+        return ()
 
 
 class PluginSet:
@@ -212,11 +226,14 @@ class PluginSet:
     """
 
     def __init__(self, calls: PluginCalls, hosts: list[PluginHost], sessions: list[zenoh.Session],
-                 plugins: list[Plugin]):
+                 plugins: list[Plugin], public_kinds: Iterable[str] = (), networked: bool = False):
         self.calls = calls
         self._hosts = hosts
         self._sessions = sessions
         self._plugins = plugins
+        # embedded kinds served on the network session (the others are private to the process)
+        self.public_kinds = list(public_kinds)
+        self.networked = networked  # whether a network session was opened at all
         # how long close() waits for a request a plugin is still handling (an interrupted run
         # does not wait for the robot's motion to end)
         self.close_timeout_s = 10.0
@@ -226,49 +243,66 @@ class PluginSet:
               options: Mapping[str, Mapping[str, Any]] | None = None,
               bus_args: argparse.Namespace | None = None,
               instances: Mapping[str, Plugin] | None = None,
-              node_wait_s: float = NODE_WAIT_S, report_dir: Path | None = None) -> "PluginSet":
+              node_wait_s: float = NODE_WAIT_S, report_dir: Path | None = None,
+              expose: Iterable[str] = ()) -> "PluginSet":
         """Start every plugin in ``names`` except the ``remote`` kinds.
 
         ``instances`` gives ready-made plugin objects by kind (embedding code and tests); the
         others are loaded by entry-point name with ``options[kind]``.  ``report_dir`` is handed
-        to every embedded plugin (:meth:`Plugin.set_report_dir`).
+        to every embedded plugin (:meth:`Plugin.set_report_dir`).  Embedded plugins are private
+        unless a remote plugin calls their kind or ``expose`` names it; remote ones, and exposed
+        ones, live on a network session opened on ``bus_args``'s explicit endpoints.
         """
-        remote = set(remote)
+        wanted = [k for k in KINDS if k in names]
+        remote = {k for k in remote if k in names}
+        embedded = [k for k in wanted if k not in remote]
+        needed = set(expose)
+        for kind in sorted(remote):
+            needed.update(_peer_kinds(kind, names[kind]))
+        public = [k for k in embedded if k in needed]
+        private = [k for k in embedded if k not in needed]
         instances = dict(instances or {})
         # a planner that models the robot reads the robot's own capability file
         options = with_robot_capabilities(names, options or {}, skip=[*remote, *instances])
         namespace = getattr(bus_args, "namespace", DEFAULT_NAMESPACE) if bus_args else DEFAULT_NAMESPACE
         prefix = getattr(bus_args, "prefix", DEFAULT_PREFIX) if bus_args else DEFAULT_PREFIX
-        lease = getattr(bus_args, "lease", None) if bus_args is not None else None
-        plugin_session, endpoint = open_embedded_session(lease_ms=None if lease is None else int(lease * 1000))
         node_wait_s = getattr(bus_args, "node_wait", None) or node_wait_s
-        sessions = [plugin_session]
+        bus = bus_options_from_args(bus_args) if bus_args is not None else {}
+        sessions: list[zenoh.Session] = []
         plugins: list[Plugin] = []
         hosts: list[PluginHost] = []
+        calls = None
         try:
-            executive_session = zenoh.open(_executive_config(bus_args, endpoint, bool(remote & set(names))))
-            sessions.append(executive_session)
-            calls = PluginCalls(Client(executive_session), names, namespace, prefix)
-            peer_calls = PluginCalls(Client(plugin_session), names, namespace, prefix)
-            for kind in KINDS:
-                if kind in remote or kind not in names:
-                    continue
+            private_session = network_session = None
+            if private:
+                private_session = open_private_session(bus.get("config_file"))
+                sessions.append(private_session)
+            if remote or public:
+                why = f"--remote {','.join(sorted(remote))}" if remote else f"--expose {','.join(public)}"
+                network_session = zenoh.open(network_config(why, **bus))
+                sessions.append(network_session)
+            private_client = Client(private_session) if private_session is not None else None
+            network_client = Client(network_session) if network_session is not None else None
+            routes = {k: (private_client if k in private else network_client) for k in wanted}
+            calls = PluginCalls(private_client or network_client, names, namespace, prefix, routes)  # type: ignore[arg-type]
+            for kind in embedded:
                 plugin = instances.get(kind) or load_plugin(kind, names[kind], **options.get(kind, {}))
                 plugin.NAME = plugin_node_name(names[kind])
                 plugins.append(plugin)
-                plugin.bind_peers(peer_calls)
+                plugin.bind_peers(calls)  # a peer call goes to the session where that kind lives
                 if report_dir is not None:
                     plugin.set_report_dir(Path(report_dir))
-                hosts.append(PluginHost(plugin, plugin_session, namespace, prefix, RequestLimits.from_args(bus_args)))
-            missing = calls.wait_for_nodes([k for k in KINDS if k in names], node_wait_s)
+                session = private_session if kind in private else network_session
+                hosts.append(PluginHost(plugin, session, namespace, prefix, RequestLimits.from_args(bus_args)))
+            missing = calls.wait_for_nodes(wanted, node_wait_s)
             if missing:
                 where = ", ".join(f"{k} '{calls.names[k]}'" for k in missing)
                 raise PluginError(f"no bus node for {where} after {node_wait_s:.0f} s "
                                   f"(is `executive serve` running with the same --namespace and endpoints?)")
         except BaseException:
-            cls(None, hosts, sessions, plugins).close()  # type: ignore[arg-type]
+            cls(calls, hosts, sessions, plugins).close()  # type: ignore[arg-type]
             raise
-        return cls(calls, hosts, sessions, plugins)
+        return cls(calls, hosts, sessions, plugins, public, network_session is not None)
 
     @property
     def privileged_kinds(self) -> list[str]:
@@ -290,7 +324,8 @@ class PluginSet:
         for host in self._hosts:
             host.close(self.close_timeout_s)
         if self.calls is not None:
-            self.calls.client.close()
+            for client in self.calls.clients():
+                client.close()
         for plugin in self._plugins:
             plugin.close()
         for session in reversed(self._sessions):

@@ -64,6 +64,10 @@ class Plugin(ABC):
     # True for plugins that read the simulator's ground truth (oracle perception); every
     # report of a run that uses one says so.
     PRIVILEGED: ClassVar[bool] = False
+    # The plugin kinds whose verbs this plugin calls through bind_peers (the oracle perception
+    # calls the robot's ground_truth). A run with this plugin remote serves the embedded plugins
+    # of these kinds on the network session, where it can reach them; all others stay private.
+    PEER_KINDS: ClassVar[tuple[str, ...]] = ()
 
     def __init__(self, **options: Any):
         if options:

@@ -1,9 +1,11 @@
 """``executive run``: validate a task tree, start the plugins it needs, tick it, write a report.
 
-The plugins of a run are embedded by default: each is instantiated here and served on its own
-zenoh session, and the tree's action nodes reach them over the bus exactly as they would reach
-a plugin on another machine (``--remote KIND`` skips starting one locally and waits for its node
-on the bus instead).
+The plugins of a run are embedded by default: each is instantiated here and served on a zenoh
+session private to the process (no endpoint, nothing else can reach it), and the tree's action
+nodes reach them over zenoh exactly as they would reach a plugin on another machine.
+``--remote KIND`` skips starting one locally and waits for its node on a network session opened
+on the explicit ``--listen`` / ``--connect`` / ``--zenoh-config`` endpoints (docs/protocol.md,
+Security).
 """
 
 from __future__ import annotations
@@ -202,12 +204,16 @@ def run_tree(args: argparse.Namespace) -> int:
         raise RunError("tree is invalid:\n" + "\n".join(str(e) for e in errors))
     names = {"perception": args.perception, "planner": args.planner, "robot": args.robot}
     remote = set(args.remote or [])
-    for kind in remote:
-        if kind not in KINDS:
-            raise RunError(f"--remote {kind}: unknown plugin kind (kinds: {', '.join(KINDS)})")
+    expose = set(getattr(args, "expose", None) or [])
+    for flag, kinds in (("--remote", remote), ("--expose", expose)):
+        for kind in sorted(kinds):
+            if kind not in KINDS:
+                raise RunError(f"{flag} {kind}: unknown plugin kind (kinds: {', '.join(KINDS)})")
+    if remote & expose:
+        raise RunError(f"--expose {', '.join(sorted(remote & expose))}: that kind is --remote, not embedded")
     report = RunReport(args.out)
     with PluginSet.start(names, remote=remote, options=_plugin_options(args), bus_args=args,
-                         report_dir=args.out) as plugins:
+                         report_dir=args.out, expose=expose) as plugins:
         tree = load_tree(str(tree_path), registry, context={"plugins": plugins}, inputs=inputs,
                          status_listener=report.status_change)
         report.tree = tree
@@ -216,9 +222,13 @@ def run_tree(args: argparse.Namespace) -> int:
         if privileged:
             print(f"note: privileged plugins (read the simulator's ground truth): {', '.join(privileged)}",
                   file=sys.stderr)
+        shared = f"; on the network: {', '.join(plugins.public_kinds)}" if plugins.public_kinds else ""
         print(f"running {tree_path} with perception={names['perception']} planner={names['planner']} "
-              f"robot={names['robot']} (embedded: {', '.join(k for k in KINDS if k not in remote) or 'none'})",
+              f"robot={names['robot']} (embedded: {', '.join(k for k in KINDS if k not in remote) or 'none'}{shared})",
               file=sys.stderr)
+        if not plugins.networked and (args.listen or args.connect):
+            print("note: no plugin is remote or exposed, so the run opens no bus endpoint "
+                  "(--listen / --connect unused)", file=sys.stderr)
         # BT.CPP's tickWhileRunning: ticks again at once on a node's wake-up, sleeps the period otherwise;
         # once --timeout has passed the tree is halted and the run ends RUNNING
         stop = _StopSignals()

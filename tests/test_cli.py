@@ -126,9 +126,12 @@ def test_serve_on_a_bad_or_busy_port_is_one_line(run_cli):
 def test_node_wait_bounds_how_long_a_run_waits_for_a_missing_node(run_cli):
     import time
 
+    from executive.bus.session import free_loopback_endpoint
+
     started = time.monotonic()
-    result = run_cli("run", *RUN_DOUBLES, "--remote", "planner", "--namespace", "nobody_serves_this",
-                     "--node-wait", "1", "--lease", "2")
+    # a remote plugin is reached on explicit endpoints only; nothing listens on this one
+    result = run_cli("run", *RUN_DOUBLES, "--remote", "planner", "--connect", free_loopback_endpoint(),
+                     "--namespace", "nobody_serves_this", "--node-wait", "1", "--lease", "2")
     took = time.monotonic() - started
     _one_line_usage_error(result, "no bus node for planner 'LeafFirstPlanner' after 1 s")
     assert took < 20  # the default wait alone is 30 s
@@ -138,3 +141,14 @@ def test_lease_and_node_wait_must_be_positive(run_cli):
     for flag in ("--lease", "--node-wait"):
         result = run_cli("run", *RUN_DOUBLES, flag, "0")
         assert result.returncode == 2 and "must be more than 0 seconds" in result.stderr
+
+
+def test_a_remote_plugin_needs_explicit_endpoints(run_cli, tmp_path):
+    # an embedded run binds nothing; `--remote` alone does not fall back to a loopback rendezvous
+    _one_line_usage_error(run_cli("run", *RUN_DOUBLES, "--remote", "planner"),
+                          "--remote planner needs an explicit bus endpoint (a run opens none by default)")
+    no_endpoints = tmp_path / "auth.json5"
+    no_endpoints.write_text('{ transport: { auth: { usrpwd: { user: "a", password: "b" } } } }')
+    _one_line_usage_error(run_cli("run", *RUN_DOUBLES, "--remote", "robot", "--zenoh-config", str(no_endpoints)),
+                          "--remote robot needs an explicit bus endpoint")
+    _one_line_usage_error(run_cli("run", *RUN_DOUBLES, "--expose", "arm"), "--expose arm: unknown plugin kind")

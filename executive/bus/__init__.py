@@ -40,6 +40,7 @@ from .session import (
     bus_options_from_args,
     free_loopback_endpoint,
     open_embedded_session,
+    open_private_session,
     open_session,
     open_session_from_args,
 )
@@ -74,6 +75,7 @@ __all__ = [
     "error_tree",
     "free_loopback_endpoint",
     "open_embedded_session",
+    "open_private_session",
     "open_session",
     "open_session_from_args",
     "parse_service_key",

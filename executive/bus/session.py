@@ -19,17 +19,26 @@ Every process, by default, both *listens* on and *connects* to the well-known lo
 * if a zenoh router (zenohd) already listens on 7447, everyone simply connects to it.
 
 Any explicit ``--listen`` / ``--connect`` / ``--zenoh-config`` replaces this default, so routers,
-TLS, remote hosts and access control are configured the zenoh way.
+TLS, remote hosts and access control are configured the zenoh way.  A process then listens only
+where it is told to: ``--connect`` alone opens no listener (zenoh's own default would listen on
+every interface), and with TLS configured every listener must be ``tls/`` (or ``quic/``).
+Relative file paths in a ``--zenoh-config`` file (certificates, keys, the password dictionary)
+are relative to that file, so a folder written by ``executive keys`` can be copied anywhere.
 
-Embedded mode (tests, one-process runs): :func:`open_embedded_session` listens on a free loopback
-port only and returns the endpoint so that child processes can ``connect`` to it; parallel test
-runs never share a port.
+Private mode (``executive run``): :func:`open_private_session` opens a session with no endpoint
+at all, which answers its own queries and sees its own liveliness tokens; the embedded plugins
+and the executive share it, and nothing outside the process can reach it.
+
+Loopback mode (tests, benchmarks): :func:`open_embedded_session` listens on a free loopback port
+only and returns the endpoint so that child processes can ``connect`` to it; parallel test runs
+never share a port.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import re
 import socket
 from collections.abc import Iterable, Mapping, Sequence
@@ -45,7 +54,9 @@ __all__ = [
     "BusConfigError",
     "bus_options_from_args",
     "free_loopback_endpoint",
+    "network_config",
     "open_embedded_session",
+    "open_private_session",
     "open_session",
     "open_session_from_args",
 ]
@@ -106,13 +117,7 @@ def build_config(
     rendezvous: str = DEFAULT_ENDPOINT,
 ) -> zenoh.Config:
     """The zenoh.Config that :func:`open_session` opens (exposed for inspection and tests)."""
-    if config_file:
-        try:
-            config = zenoh.Config.from_file(config_file)
-        except zenoh.ZError as exc:  # name the file; zenoh's own message does not
-            raise BusConfigError(f"--zenoh-config {config_file}: {_zenoh_reason(exc)}") from None
-    else:
-        config = zenoh.Config()
+    config = load_config_file(config_file) if config_file else zenoh.Config()
 
     def insert(key: str, value: Any) -> None:
         config.insert_json5(key, json.dumps(value))
@@ -126,6 +131,9 @@ def build_config(
 
     file_has_endpoints = not (_unset(config, "listen/endpoints") and _unset(config, "connect/endpoints"))
     if listen is None and connect is None and not file_has_endpoints:
+        if uses_tls(config):  # the rendezvous is plaintext TCP
+            raise BusConfigError(f"--zenoh-config {config_file}: TLS is configured but no endpoint is given; "
+                                 f"add --listen tls/HOST:PORT or --connect tls/HOST:PORT")
         insert("listen/endpoints", [rendezvous, _EPHEMERAL_LOOPBACK])
         insert("connect/endpoints", [rendezvous])
         for side in ("listen", "connect"):
@@ -135,12 +143,16 @@ def build_config(
     else:
         if listen is not None:
             insert("listen/endpoints", list(listen))
+        elif _unset(config, "listen/endpoints"):
+            # zenoh's own default listens on every interface (tcp/[::]:0): listen only when told to
+            insert("listen/endpoints", [])
         if connect is not None:
             insert("connect/endpoints", list(connect))
             # Keep retrying a peer that is not up yet rather than failing the whole process.
             insert_default("connect/timeout_ms", -1)
             insert_default("connect/exit_on_failure", False)
             insert_default("connect/retry", _RETRY)
+        _check_no_plaintext_listener(config, config_file)
     if lease_ms is not None:
         insert("transport/link/tx/lease", int(lease_ms))
         # keep_alive messages per lease: zenoh's default ratio, restated so a short lease still
@@ -149,6 +161,63 @@ def build_config(
     for key, value in (extra_json5 or {}).items():
         insert(key, value)
     return config
+
+
+# Config entries that name files; relative ones are taken relative to the config file.
+_PATH_KEYS = (
+    "transport/link/tls/root_ca_certificate",
+    "transport/link/tls/listen_certificate",
+    "transport/link/tls/listen_private_key",
+    "transport/link/tls/connect_certificate",
+    "transport/link/tls/connect_private_key",
+    "transport/auth/usrpwd/dictionary_file",
+    "transport/auth/pubkey/public_key_file",
+    "transport/auth/pubkey/private_key_file",
+    "transport/auth/pubkey/known_keys_file",
+)
+_SECURE_PROTOCOLS = ("tls", "quic")
+
+
+def load_config_file(config_file: str) -> zenoh.Config:
+    """A ``--zenoh-config`` file as a zenoh.Config, its relative file paths resolved against the
+    file's own folder (zenoh would take them relative to the working directory)."""
+    try:
+        config = zenoh.Config.from_file(config_file)
+    except zenoh.ZError as exc:  # name the file; zenoh's own message does not
+        raise BusConfigError(f"--zenoh-config {config_file}: {_zenoh_reason(exc)}") from None
+    base = os.path.dirname(os.path.abspath(config_file))
+    for key in _PATH_KEYS:
+        value = json.loads(config.get_json(key))
+        if isinstance(value, str) and value and not os.path.isabs(value):
+            config.insert_json5(key, json.dumps(os.path.join(base, value)))
+    return config
+
+
+def _endpoint_list(config: zenoh.Config, side: str) -> list[str]:
+    value = json.loads(config.get_json(f"{side}/endpoints")) or []
+    if isinstance(value, dict):  # zenoh also accepts per-mode endpoint maps
+        value = value.get(json.loads(config.get_json("mode")) or "peer", [])
+    return list(value)
+
+
+def uses_tls(config: zenoh.Config) -> bool:
+    """True when the config sets up TLS (a certificate, a CA or a tls-only protocol list)."""
+    tls = json.loads(config.get_json("transport/link/tls")) or {}
+    if any(tls.get(k) for k in ("listen_certificate", "root_ca_certificate", "listen_certificate_base64",
+                                "root_ca_certificate_base64")):
+        return True
+    protocols = json.loads(config.get_json("transport/link/protocols")) or []
+    return bool(protocols) and all(p in _SECURE_PROTOCOLS for p in protocols)
+
+
+def _check_no_plaintext_listener(config: zenoh.Config, config_file: str | None) -> None:
+    if not uses_tls(config):
+        return
+    for endpoint in _endpoint_list(config, "listen"):
+        if endpoint.split("/", 1)[0] not in _SECURE_PROTOCOLS:
+            where = f" in {config_file}" if config_file else ""
+            raise BusConfigError(f"listen endpoint {endpoint}: a plaintext listener while TLS is configured{where}; "
+                                 f"listen on tls/... instead")
 
 
 def _unset(config: zenoh.Config, key: str) -> bool:
@@ -163,12 +232,44 @@ def free_loopback_endpoint() -> str:
         return f"tcp/127.0.0.1:{sock.getsockname()[1]}"
 
 
+def network_config(why: str, listen: Sequence[str] | None = None, connect: Sequence[str] | None = None,
+                   config_file: str | None = None, lease_ms: int | None = None) -> zenoh.Config:
+    """build_config for a session that must reach other hosts: its endpoints must be explicit
+    (flags or the config file), never the loopback rendezvous; ``why`` names the flag that
+    needs them, for the error."""
+    if listen is None and connect is None:
+        named = load_config_file(config_file) if config_file else None
+        if named is None or not any(not _unset(named, f"{side}/endpoints") and _endpoint_list(named, side)
+                                    for side in ("listen", "connect")):
+            raise BusConfigError(f"{why} needs an explicit bus endpoint (a run opens none by default): give "
+                                 f"--connect ENDPOINT where `executive serve` listens, --listen ENDPOINT, or a "
+                                 f"--zenoh-config file that names one")
+    return build_config(listen, connect, config_file, lease_ms=lease_ms)
+
+
+def private_config(config_file: str | None = None) -> zenoh.Config:
+    """The config of :func:`open_private_session`: the user's file, if any, with every endpoint,
+    scouting and gossip taken out, so its other settings (authentication, access control, TLS
+    files) still apply and still load, but no link can ever be made."""
+    config = build_config(listen=[], connect=[], config_file=config_file)
+    for key, value in (("mode", "peer"), ("scouting/multicast/enabled", False), ("scouting/gossip/enabled", False)):
+        config.insert_json5(key, json.dumps(value))
+    return config
+
+
+def open_private_session(config_file: str | None = None) -> zenoh.Session:
+    """A session with no listen and no connect endpoint: it answers its own queries and sees its
+    own liveliness tokens, and binds no socket, so nothing outside this process can reach it."""
+    return zenoh.open(private_config(config_file))
+
+
 def open_embedded_session(lease_ms: int | None = None, attempts: int = 5) -> tuple[zenoh.Session, str]:
     """Open a session listening on a free loopback port only; return it and that endpoint.
 
-    For tests and one-process runs: nothing else on the machine can join by accident, and child
-    processes join with ``open_session(connect=[endpoint], listen=["tcp/127.0.0.1:0"])``. The port
-    is picked by the OS; should another process grab it between picking and binding, we retry.
+    For tests and benchmarks whose child processes join with
+    ``open_session(connect=[endpoint], listen=["tcp/127.0.0.1:0"])``; ``executive run`` uses
+    :func:`open_private_session` instead. The port is picked by the OS; should another process
+    grab it between picking and binding, we retry.
     """
     last_error: Exception | None = None
     for _ in range(attempts):

@@ -110,6 +110,8 @@ class TableRobot(RobotPlugin):
 class GroundTruthPerception(PerceptionPlugin):
     """Perception that asks the robot's privileged channel, like the oracle plugin does."""
 
+    PEER_KINDS = ("robot",)
+
     def __init__(self) -> None:
         self.peers: PeerCalls | None = None
 

@@ -28,6 +28,7 @@ class OraclePerception(PerceptionPlugin):
     """
 
     PRIVILEGED = True
+    PEER_KINDS = ("robot",)  # robot/ground_truth
 
     def __init__(self, noise: str = "moderate", seed: int = 0, timeout_s: float = 30.0):
         if noise not in NOISE_LEVELS:
