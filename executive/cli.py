@@ -125,9 +125,43 @@ def cmd_serve(args: argparse.Namespace) -> int:
 
     try:
         kind, name = parse_plugin_spec(args.plugin)
-        return serve_forever(kind, name, parse_option_values(args.option), args)
+        peers: dict[str, str] = {}
+        for spec in args.peer or []:
+            peer_kind, sep, peer_name = spec.partition("=")
+            if not sep or peer_kind not in KINDS or not peer_name:
+                raise UserError(f"--peer {spec!r} must be KIND=NAME with KIND one of {', '.join(KINDS)}")
+            peers[peer_kind] = peer_name
+        return serve_forever(kind, name, parse_option_values(args.option), args, peers)
     except (PluginError, UserError) as exc:
         return _fail(str(exc), EXIT_USAGE)
+
+
+def cmd_keys(args: argparse.Namespace) -> int:
+    from .security import KeysError, write_keys
+
+    if not args.out:
+        return _fail("keys: --out DIR is required (where the two host folders go)")
+    serve = [kind.strip() for value in args.serve or ["planner"] for kind in value.split(",") if kind.strip()]
+    try:
+        executive, plugins = write_keys(Path(args.out), args.hosts, serve, args.privileged_perception, args.port,
+                                        args.prefix, args.force)
+    except KeysError as exc:
+        return _fail(str(exc))
+    out = Path(args.out).resolve()
+    served = ",".join(sorted(plugins.roles))
+    print(f"wrote {out}/{executive.label}/ and {out}/{plugins.label}/ (ca.pem, cert.pem, key.pem, credentials.txt, "
+          f"zenoh.json5); copy each folder to its host, keep key.pem, credentials.txt and zenoh.json5 secret")
+    print(f"on {plugins.address} ({plugins.label}): executive serve KIND.NAME "
+          f"--zenoh-config {out}/{plugins.label}/zenoh.json5   (one for each of: {served})")
+    print(f"on {executive.address} ({executive.label}): executive run TREE --remote {served} "
+          f"--zenoh-config {out}/{executive.label}/zenoh.json5")
+    holder = "executive" if "perception" in executive.roles else "plugins"
+    if args.privileged_perception:
+        print(f"robot/ground_truth: allowed to the perception on the {holder} host")
+    elif "perception" in executive.roles and "robot" in plugins.roles or \
+            "perception" in plugins.roles and "robot" in executive.roles:
+        print(f"robot/ground_truth: refused across the hosts (the oracle perception needs --privileged-perception)")
+    return 0
 
 
 # --------------------------------------------------------------------------- parser
@@ -186,8 +220,24 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("serve", help="serve one plugin as a bus node")
     p.add_argument("plugin", help=f"<kind>.<name>, kinds: {', '.join(KINDS)} (e.g. planner.hsrn_pomdp)")
     p.add_argument("--option", "-o", action="append", metavar="KEY=VALUE", help="plugin option")
+    p.add_argument("--peer", action="append", metavar="KIND=NAME",
+                   help="the plugin of KIND this one calls, e.g. robot=sapien_ur5e (default: each kind's default plugin)")
     add_bus_arguments(p)
     p.set_defaults(func=cmd_serve, uses_bus=True)
+
+    p = sub.add_parser("keys", help="write TLS certificates, passwords and access control for a two-host bus")
+    p.add_argument("--out", metavar="DIR", default=None, help="where the two host folders go (required)")
+    p.add_argument("--hosts", default="127.0.0.1,127.0.0.1", metavar="EXEC_HOST,PLUGINS_HOST",
+                   help="addresses or names: the host of `executive run`, then the host of `executive serve` "
+                        "(default 127.0.0.1,127.0.0.1, to try it on one machine)")
+    p.add_argument("--serve", action="append", metavar="KIND[,KIND]", default=None,
+                   help="plugin kinds the plugins host serves (default planner); the executive host embeds the others")
+    p.add_argument("--privileged-perception", action="store_true",
+                   help="let the perception call robot/ground_truth across the hosts (the oracle perception needs it)")
+    p.add_argument("--port", type=int, default=7447, help="TLS port the plugins host listens on (default 7447)")
+    p.add_argument("--prefix", default="tabletop", help="first chunk of every key (default tabletop)")
+    p.add_argument("--force", action="store_true", help="replace keys already in --out")
+    p.set_defaults(func=cmd_keys)
 
     _add_contributed_commands(sub)
     return parser

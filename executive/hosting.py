@@ -341,18 +341,25 @@ class PluginSet:
         self.close()
 
 
-def serve_forever(kind: str, name: str, options: Mapping[str, Any], args: argparse.Namespace) -> int:
-    """``executive serve``: serve one plugin until SIGINT/SIGTERM."""
+def serve_forever(kind: str, name: str, options: Mapping[str, Any], args: argparse.Namespace,
+                  peers: Mapping[str, str] | None = None) -> int:
+    """``executive serve``: serve one plugin until SIGINT/SIGTERM.
+
+    ``peers`` names the plugins (by kind) that this one calls; other kinds get their default
+    plugin's name.
+    """
+    peer_names = {k: _default_peer(k, kind, "") for k in KINDS}
+    peer_names.update(peers or {})
     plugin = load_plugin(kind, name, **options)
+    peer_names[kind] = plugin.NAME
     session = open_session_from_args(args)
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
     host = None
     try:
-        # a served plugin that needs peers finds them by their default names on the same bus
-        plugin.bind_peers(PluginCalls(Client(session), {k: _default_peer(k, kind, plugin.NAME) for k in KINDS},
-                                      args.namespace, args.prefix))
+        # a served plugin that needs peers finds them on the same bus, by --peer or default names
+        plugin.bind_peers(PluginCalls(Client(session), peer_names, args.namespace, args.prefix))
         host = PluginHost(plugin, session, args.namespace, args.prefix, RequestLimits.from_args(args))
         print(f"serving {kind} plugin '{host.name}' on {args.prefix}/{args.namespace}/{kind}/{host.name}/* "
               f"(Ctrl-C to stop)", file=sys.stderr, flush=True)

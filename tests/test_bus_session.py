@@ -116,3 +116,40 @@ def test_rendezvous_works_in_any_start_order_and_survives_the_first_process_leav
         server.close()
         if not first.is_closed():
             first.close()
+
+
+def test_connect_alone_listens_nowhere_and_a_file_without_endpoints_keeps_that(tmp_path):
+    # zenoh's own default would listen on every interface (tcp/[::]:0)
+    assert get(build_config(connect=["tcp/10.0.0.2:7447"]), "listen/endpoints") == []
+    path = tmp_path / "connect_only.json5"
+    path.write_text('{ connect: { endpoints: ["tcp/192.0.2.1:7447"] } }')
+    assert get(build_config(config_file=str(path)), "listen/endpoints") == []
+
+
+def test_relative_paths_in_a_config_file_are_relative_to_the_file(tmp_path):
+    folder = tmp_path / "host"
+    folder.mkdir()
+    path = folder / "zenoh.json5"
+    path.write_text('{ connect: { endpoints: ["tls/192.0.2.1:7447"] }, transport: { link: { tls: {'
+                    ' root_ca_certificate: "ca.pem", connect_certificate: "/abs/cert.pem" } },'
+                    ' auth: { usrpwd: { dictionary_file: "sub/credentials.txt" } } } }')
+    config = build_config(config_file=str(path))
+    assert get(config, "transport/link/tls/root_ca_certificate") == str(folder / "ca.pem")
+    assert get(config, "transport/link/tls/connect_certificate") == "/abs/cert.pem"
+    assert get(config, "transport/auth/usrpwd/dictionary_file") == str(folder / "sub" / "credentials.txt")
+
+
+def test_the_private_session_drops_every_endpoint_and_a_network_session_needs_one(tmp_path):
+    from executive.bus.session import BusConfigError, network_config, private_config
+
+    path = tmp_path / "z.json5"
+    path.write_text('{ mode: "client", listen: { endpoints: ["tcp/0.0.0.0:7447"] },'
+                    ' connect: { endpoints: ["tcp/192.0.2.1:7447"] }, queries_default_timeout: 1234 }')
+    config = private_config(str(path))
+    assert get(config, "listen/endpoints") == [] and get(config, "connect/endpoints") == []
+    assert get(config, "mode") == "peer" and get(config, "scouting/gossip/enabled") is False
+    assert get(config, "queries_default_timeout") == 1234  # the rest of the file still applies
+    assert get(network_config("--remote x", config_file=str(path)), "connect/endpoints") == ["tcp/192.0.2.1:7447"]
+    with pytest.raises(BusConfigError, match="--remote planner needs an explicit bus endpoint"):
+        network_config("--remote planner")
+    assert get(network_config("--remote planner", connect=["tcp/127.0.0.1:1"]), "listen/endpoints") == []

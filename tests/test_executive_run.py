@@ -170,6 +170,39 @@ def test_tree_runs_against_a_planner_served_by_another_process():
         server.wait(timeout=10)
 
 
+def test_a_remote_perception_gets_the_embedded_robot_on_the_network_and_nothing_else():
+    # the served perception calls robot/ground_truth (PEER_KINDS), so the run serves its robot on
+    # the network session; its planner stays on the private session, out of reach
+    from executive.bus import Client, open_session
+    from executive.hosting import PluginCalls
+
+    endpoint = free_loopback_endpoint()
+    server = _serve(f"{DOUBLES}:GroundTruthPerception", endpoint, "--peer", "robot=TableRobot")
+    stranger = None
+    try:
+        robot = TableRobot()
+        names = {"robot": "TableRobot", "perception": f"{DOUBLES}:GroundTruthPerception", "planner": "LeafFirstPlanner"}
+        with PluginSet.start(names, remote={"perception"}, bus_args=_bus_args(endpoint), node_wait_s=60,
+                             instances={"robot": robot, "planner": LeafFirstPlanner()}) as plugins:
+            assert plugins.public_kinds == ["robot"] and plugins.networked
+            assert plugins.calls.client_for("planner") is not plugins.calls.client_for("robot")
+            tree = load_tree(str(REPO / "trees/multiple_targets.xml"), executive_registry(),
+                             context={"plugins": plugins}, inputs={"seed": 0, "max_grasps": 10, "targets": "bowl"})
+            assert tree.tick_until_done(period_s=0.002, timeout_s=60) is Status.SUCCESS
+            # a stranger on the served perception's endpoint: peers do not relay, and the run
+            # listens nowhere, so it reaches neither the robot nor the planner
+            stranger = open_session(connect=[endpoint], listen=[])
+            seen = PluginCalls(Client(stranger), {"robot": "TableRobot", "planner": "LeafFirstPlanner"}, "t")
+            assert seen.wait_for_nodes(["robot", "planner"], 3) == ["robot", "planner"]
+            seen.client.close()
+        assert [g.object for g in robot.grasps] == [2, 1]
+    finally:
+        if stranger is not None:
+            stranger.close()
+        server.terminate()
+        server.wait(timeout=10)
+
+
 GRASP_ONLY = """<root BTCPP_format="4" main_tree_to_execute="Main"><BehaviorTree ID="Main"><Sequence>
   <Observe observation="{observation}"/>
   <Perceive observation="{observation}" scene="{scene}"/>
