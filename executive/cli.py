@@ -160,7 +160,7 @@ def cmd_keys(args: argparse.Namespace) -> int:
         print(f"robot/ground_truth: allowed to the perception on the {holder} host")
     elif "perception" in executive.roles and "robot" in plugins.roles or \
             "perception" in plugins.roles and "robot" in executive.roles:
-        print(f"robot/ground_truth: refused across the hosts (the oracle perception needs --privileged-perception)")
+        print("robot/ground_truth: refused across the hosts (the oracle perception needs --privileged-perception)")
     return 0
 
 

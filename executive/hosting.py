@@ -21,9 +21,9 @@ from __future__ import annotations
 
 import argparse
 import signal
-import time
 import sys
 import threading
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable, Mapping
