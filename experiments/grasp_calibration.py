@@ -47,13 +47,14 @@ import time
 from pathlib import Path
 
 from executive.plugins import Command
+from executive.vocabulary import categories_of_kind
+from plugins.robots.sapien_ur5e import SIMULATED_CATEGORIES
 
 __all__ = ["CalibrateGrasps", "CARRY_SETUPS", "carry_plan", "measure_carry", "measure_child_alone", "measure_grasps", "write_rates_file"]
 
-# tableware's round fruit and cutlery, spelled out: every `executive` start loads this command
-# module, and tableware would pull in scipy (a test checks the two agree)
-FRUIT = ("apple", "banana", "orange", "lemon", "pear")
-CUTLERY = ("spoon", "fork", "knife")
+# the robot's fruit and cutlery, the children the carry setups draw from (bread is food, not fruit)
+FRUIT = categories_of_kind("fruit", among=SIMULATED_CATEGORIES)
+CUTLERY = categories_of_kind("cutlery", among=SIMULATED_CATEGORIES)
 
 # (supporter, kind of child) -> (scene pattern, the child categories it draws from)
 CARRY_SETUPS = {

@@ -15,6 +15,14 @@ Submodules are imported on demand: importing this package loads no simulator.
 
 from pathlib import Path
 
+# The categories this robot's world can build and its grasps know (executive.vocabulary gives their
+# kinds); the order is the dataset's category ids, which the trained detector depends on.
+SIMULATED_CATEGORIES = (
+    "plate", "bowl", "mug", "cup", "spoon", "fork", "knife",
+    "apple", "banana", "orange", "lemon", "pear",
+    "saucer", "glass", "bread",
+)
+
 # The robot's measured capabilities (grasp, carry, drag per category), written by `executive
 # calibrate grasps --install` and read by the planners that model this robot.
 CAPABILITIES_FILE = Path(__file__).resolve().parent / "grasp_success_rates.json"

@@ -24,6 +24,10 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial import ConvexHull
 
+from executive.vocabulary import categories_of_kind
+
+from .. import SIMULATED_CATEGORIES
+
 __all__ = [
     "CATEGORIES",
     "CONTAINERS",
@@ -34,14 +38,10 @@ __all__ = [
     "make_object",
 ]
 
-CATEGORIES = (
-    "plate", "bowl", "mug", "cup", "spoon", "fork", "knife",
-    "apple", "banana", "orange", "lemon", "pear",
-    "saucer", "glass", "bread",
-)
-CONTAINERS = ("plate", "bowl", "mug", "cup", "saucer", "glass")
-CUTLERY = ("spoon", "fork", "knife")
-FRUIT = ("apple", "banana", "orange", "lemon", "pear", "bread")
+CATEGORIES = SIMULATED_CATEGORIES
+CONTAINERS = categories_of_kind("plate-like", "container", among=CATEGORIES)
+CUTLERY = categories_of_kind("cutlery", among=CATEGORIES)
+FRUIT = categories_of_kind("fruit", "food", among=CATEGORIES)  # modelled alike: small rigid bodies
 MAX_OBJECT_HEIGHT = 0.25  # m: the tallest stack on a dining table; anything higher is the robot itself
 
 # kg/m^3; ceramic shells, stainless steel, fruit flesh
