@@ -35,6 +35,7 @@ def score_look(truth, scene) -> dict:
             if ia is not None and ib is not None and int(seen[a, b]) != int(true_classes[index[ia], index[ib]]):
                 wrong.append([ia, ib])
     return {
+        "visible": sorted(o.id for o in truth.objects),  # the true objects in this frame
         "missed": sorted(o.id for o in truth.objects if o.id not in matched.values()),
         "phantom": sorted(o.id for o in scene.objects if o.id not in matched),
         "wrong_relations": wrong,
@@ -100,7 +101,7 @@ def failure_cause(episode: dict) -> str:
 
 
 FAILURE_CLASSES = ("grasping", "perception: missed object", "perception: phantom object",
-                   "perception: wrong relation", "planning")
+                   "perception: wrong relation", "out of the camera's view", "planning")
 
 
 def failure_class(episode: dict) -> str:
@@ -112,6 +113,8 @@ def failure_class(episode: dict) -> str:
     - a target was lost by the target tracking, or missed by a look (never found, or the table
       reported clear with it on it): perception, missed object;
     - a look got a relation wrong between true objects: perception, wrong relation;
+    - a target left undelivered was not in the camera's frame at the last look (pushed or
+      knocked out of view): out of the camera's view;
     - else: planning (the plan, right perception given, did not fetch the targets).
     """
     looks = episode.get("looks", [])
@@ -128,7 +131,10 @@ def failure_class(episode: dict) -> str:
         return FAILURE_CLASSES[1]
     if any(look["wrong_relations"] for look in looks):
         return FAILURE_CLASSES[3]
-    return FAILURE_CLASSES[4]
+    delivered = {int(k) for k, v in episode.get("placements_by_id", {}).items() if v == "target"}
+    if looks and "visible" in looks[-1] and (targets - delivered) - set(looks[-1]["visible"]):
+        return FAILURE_CLASSES[4]
+    return FAILURE_CLASSES[5]
 
 
 def perception_errors(episodes: list[dict]) -> dict:

@@ -280,6 +280,7 @@ def run_episode(bus: EpisodeBus, system: str, task: str, targets, seed: int, max
         "status": status.name, "success": bool(status.name == "SUCCESS" and fetched),
         "grasps": grasps, "sim_s": round(robot.sim_time - robot.episode_start, 3), "wall_s": round(wall, 2),
         "placements": {robot.object_name(k): v for k, v in placed.items()},
+        "placements_by_id": {str(k): v for k, v in placed.items()},
         "objects": {str(k): robot.object_name(k) for k in robot.episode_objects},
         "non_targets_in_target_area": sum(1 for k, v in placed.items() if v == "target" and k not in truth_ids),
         "targets_left_at": left,

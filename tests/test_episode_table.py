@@ -39,7 +39,7 @@ def test_a_look_is_scored_against_the_truth():
                                SceneObject(2, "cup", bbox=(400, 0, 450, 40))),
                       relations=(Relation(1, 0, "weak"),))
     look = score_look(TRUTH, seen)
-    assert look["matched"] == {"0": 11, "1": 10}
+    assert look["matched"] == {"0": 11, "1": 10} and look["visible"] == [10, 11, 12, 13]
     assert look["missed"] == [12, 13] and look["phantom"] == [2]
     assert look["wrong_relations"] == [[11, 10]] and look["related_pairs"] == 2
     assert score_look(TRUTH, TRUTH)["missed"] == [] and score_look(TRUTH, TRUTH)["wrong_relations"] == []
@@ -79,7 +79,11 @@ def test_each_failure_is_put_down_to_one_cause():
     assert failure_class(missed) == "perception: missed object"
     wrong = _episode(status="SUCCESS", looks=[_look(wrong=[(10, 11)])])
     assert failure_class(wrong) == "perception: wrong relation"
-    assert failure_class(_episode(status="SUCCESS", looks=[_look()])) == "planning"
+    # a target knocked out of the frame: the camera cannot see it any more
+    gone = _episode(status="SUCCESS", looks=[{**_look(), "visible": [10, 11]}, {**_look(), "visible": [10]}],
+                    placements_by_id={"10": "target"})
+    assert failure_class(gone) == "out of the camera's view"
+    assert failure_class(_episode(status="SUCCESS", looks=[{**_look(), "visible": [11]}])) == "planning"
     assert {failure_class(e) for e in (phantom, real, lost, wrong)} <= set(FAILURE_CLASSES)
 
 
