@@ -41,12 +41,21 @@ def _robot_pixels(env, segment_ids: np.ndarray | None) -> np.ndarray | None:
 
 
 class WristCamera:
-    """The frames of the wrist camera and the looks of one robot (its state lasts over resets)."""
+    """The frames of the wrist camera and the looks of one episode (:meth:`reset` starts the next).
 
-    def __init__(self, image_size: tuple[int, int], noise: bool, rng: np.random.Generator):
+    ``seed`` is the robot's: with 0 (the default) an episode's depth noise is drawn from its scene
+    seed alone, with another value from both seeds; never from what earlier episodes drew.
+    """
+
+    def __init__(self, image_size: tuple[int, int], noise: bool, seed: int = 0):
         self.image_size = image_size
         self.noise = noise
-        self.rng = rng
+        self.seed = int(seed)
+        self.reset(0)
+
+    def reset(self, scene_seed: int) -> None:
+        """A new episode of ``scene_seed``: its own noise draws, no look yet, no remembered pose or IK."""
+        self.rng = np.random.default_rng(int(scene_seed) if self.seed == 0 else [self.seed, int(scene_seed)])
         self.looks_since_grasp = 0  # observations since the last grasp: every second one looks wider
         self.usual_pose: np.ndarray | None = None  # the camera at the usual observation pose
         self._wide_qpos = None  # the wide look's arm pose, once computed (False: out of reach)
@@ -92,8 +101,8 @@ class WristCamera:
     def _wide_look_qpos(self, arm, camera_pose: np.ndarray):
         """The arm pose that puts the camera ``WIDE_LOOK_BACK`` further back along its view (None: no IK).
 
-        Computed once, from a frame taken at the usual observation pose: the camera's mount on the
-        gripper is what that frame and the arm's forward kinematics say it is.
+        Computed once per episode, from a frame taken at the usual observation pose: the camera's
+        mount on the gripper is what that frame and the arm's forward kinematics say it is.
         """
         if self._wide_qpos is None:
             planner = arm.planner

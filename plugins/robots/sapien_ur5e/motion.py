@@ -14,6 +14,10 @@ The pieces, in the order a grasp uses them::
 Poses are ``(position (3,), quaternion (4,) wxyz)`` of the TCP (the point
 between the finger pads) in the world frame, or a ``sapien.Pose``.
 
+Randomness: mplib's IK restarts come from libc's ``rand()`` (pinocchio's random
+configurations) and RRTConnect from OMPL's process-wide seed generator; neither is
+per planner, so :func:`seed_motion` seeds both (the robot does at every reset).
+
 Pitfalls of mplib 0.1.1 handled here (docs/design.md section 6): the planner is
 always given the explicit SRDF; it plans in a model with +-pi joint limits
 (its IK wraps solutions into [lower, lower + 2 pi)), and paths are shifted
@@ -23,6 +27,7 @@ short enough to be a single sample gets the goal appended.
 
 from __future__ import annotations
 
+import ctypes
 import math
 import time
 from dataclasses import dataclass, field
@@ -52,12 +57,45 @@ __all__ = [
     "MotionPlanner",
     "time_parameterize",
     "pose_tuple",
+    "seed_motion",
 ]
 
 ARM_DOF = len(ARM_JOINTS)
 _TWO_PI = 2 * math.pi
 # The simulated robot's joint limits (the planning model's are +-pi)
 SIM_LIMITS = np.array([_TWO_PI, _TWO_PI, math.pi, _TWO_PI, _TWO_PI, _TWO_PI])
+
+
+def _ompl_set_seed():
+    """OMPL's ``ompl::RNG::setSeed`` from the library mplib bundles (None where it is not found)."""
+    from pathlib import Path
+
+    package = Path(mplib.__file__).resolve().parent
+    # the wheel bundles OMPL beside the package; a build that links it in has it in the extension
+    for library in [*sorted((package.parent / "mplib.libs").glob("libompl*.so*")), *sorted(package.glob("pymp*.so"))]:
+        try:
+            set_seed = ctypes.CDLL(str(library))._ZN4ompl3RNG7setSeedEm
+        except (OSError, AttributeError):
+            continue
+        set_seed.argtypes, set_seed.restype = [ctypes.c_ulong], None
+        return set_seed
+    return None
+
+
+_OMPL_SET_SEED = _ompl_set_seed()
+
+
+def seed_motion(seed: int) -> None:
+    """Seed the process-wide generators motion planning draws from, from ``seed`` alone.
+
+    libc's ``rand()`` (the IK restarts) gets ``srand(seed + 1)``: seed 0 leaves it as a fresh
+    process has it (glibc starts as ``srand(1)``), so a process's first episode draws as before.
+    OMPL's seed generator (RRTConnect's samplers) gets a seed > 0, as OMPL requires; OMPL seeds
+    every sampler it makes from then on from that generator, so each episode's paths are its own.
+    """
+    ctypes.CDLL(None).srand(ctypes.c_uint((int(seed) + 1) & 0xFFFFFFFF))
+    if _OMPL_SET_SEED is not None:
+        _OMPL_SET_SEED(int(seed) % 0xFFFFFFFF + 1)
 
 
 class PlanningError(RuntimeError):

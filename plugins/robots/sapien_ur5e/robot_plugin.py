@@ -3,7 +3,11 @@
 Verbs (``executive.plugins.RobotPlugin``):
 
 * ``reset(SceneSpec)`` builds the scene of ``spec.seed`` (3-6 objects by default;
-  :mod:`.scene_options`) with the arm at its observation pose and lets the objects settle;
+  :mod:`.scene_options`) with the arm at its observation pose and lets the objects settle.
+  Nothing of an earlier episode survives it: the env rebuilds its PhysX scene, agent and
+  sensors, and the robot's own state (camera noise draws and looks, the wide look's IK, the
+  retries' memory, the motion planner and the generators it draws from, the clock) starts
+  again from the seed, so an episode's result depends on its seed alone;
 * ``observe()`` returns the wrist camera's frame at the observation pose (the arm goes there
   first if it is elsewhere; every second look without a grasp between is the wide look,
   :mod:`.camera`): RGB, depth in mm (D435i-like noise unless ``camera_noise=false``),
@@ -56,7 +60,7 @@ class SapienUR5eRobot(RobotPlugin):
     Options: ``objects`` (count or range, default ``"3-6"``), ``image_width`` / ``image_height``
     (default 640 x 480, the D435i colour stream; smaller sizes are resized with intrinsics
     scaled), ``camera_noise`` (depth noise and dropouts, default true), ``seed`` (camera noise
-    draws), ``clutter_probability`` (share of unordered scenes, default 0: the tasks are about
+    draws: 0, the default, draws each scene's from its seed alone, another value from both), ``clutter_probability`` (share of unordered scenes, default 0: the tasks are about
     orderly stacking), ``scene_set`` (``random``: every category in the sampler's pattern mix;
     ``paper``: bowls, mugs, cutlery and fruit in stacks, the paper's Fig. 8; a reset's
     ``scene_set`` option overrides it), ``include`` (categories every scene has), ``settle_time``
@@ -77,7 +81,7 @@ class SapienUR5eRobot(RobotPlugin):
         if not (16 <= self.image_size[0] <= 1920 and 16 <= self.image_size[1] <= 1080):
             raise PluginError(f"image size {self.image_size[0]}x{self.image_size[1]} is out of range")
         self.camera_noise = bool(camera_noise)
-        self.rng = np.random.default_rng(seed)
+        self.seed = int(seed)
         self.settle_time = float(settle_time)
         self.min_visible_pixels = int(min_visible_pixels)
         self.report_dir = Path(report_dir) if report_dir else None
@@ -107,8 +111,7 @@ class SapienUR5eRobot(RobotPlugin):
         self._env = make_env(num_objects=self.scene_options.object_range,
                              clutter_probability=self.scene_options.clutter_probability, settle_time=self.settle_time)
         self._arm = Arm(self._env)
-        if self._camera is None:  # its looks outlast a closed env, as the noise draws do
-            self._camera = WristCamera(self.image_size, self.camera_noise, self.rng)
+        self._camera = WristCamera(self.image_size, self.camera_noise, self.seed)
 
     @property
     def env(self):
@@ -117,22 +120,28 @@ class SapienUR5eRobot(RobotPlugin):
         return self._env
 
     def reset(self, spec: SceneSpec) -> None:
+        """The scene of ``spec`` in a fully reset simulator: what happens next depends on the seed alone."""
         if self._env is None:
             self._start()
+        from .motion import seed_motion
+
         config, plan = self.scene_options.for_reset(spec)
         options = {"sampler_config": config}
         if plan is not None:
             options["plan"] = plan
-        self._env.reset(seed=int(spec.seed), options=options)
-        self._seed = int(spec.seed)
+        seed = int(spec.seed)
+        # every reset reconfigures (DiningTable-v1): a new PhysX scene, agent, controllers and sensors
+        self._env.reset(seed=seed, options=options)
+        self._seed = seed
+        seed_motion(seed)  # IK restarts and RRT samples: the episode's own, whatever ran before
         self._arm.reset(self._env.settle_report.get("seconds", 0.0))
+        self._camera.reset(seed)
         self._observation = None
         self._segmentation = None
         self._labels = None
         self._truth = None
         self._step = 0
         self._failed.clear()
-        self._camera.looks_since_grasp = 0
         self._observation_qpos = None
 
     # ------------------------------------------------------------------ observe
