@@ -43,10 +43,10 @@ def main() -> int:
     if args.scenes < 1:
         parser.error("--scenes must be at least 1")
     planners = {"traversal": TraversalPlanner(), "hsrn_pomdp": HsrnPomdpPlanner(success_rates_file=str(UR5E_CAPABILITIES))}
-    robot = SapienUR5eRobot(objects="3-6", seed=args.seed, scene_set=args.scene_set)
+    robot = SapienUR5eRobot(objects="3-6", scene_set=args.scene_set)  # as `eval episodes` makes it
     rows, started = [], time.monotonic()
     try:
-        for seed, truth, chosen in table3_scenes(robot, args.seed, args.scenes):
+        for seed, truth, chosen in table3_scenes(robot, range(args.seed, args.seed + args.scenes)):
             row = {"seed": seed, "objects": len(truth.objects)}
             for task in TASKS:
                 row[task] = {name: ideal_grasps(p, truth, chosen[task]) for name, p in planners.items()}

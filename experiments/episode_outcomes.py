@@ -3,11 +3,13 @@
 A look is scored against the simulator's truth of the same frame (:func:`score_look`); a failed
 episode is put down to one cause (:func:`failure_class`); episodes are summarised per task and
 system and the time one system saves against another is computed over every episode and over
-the scenes both completed; the table's plot and its web page (:func:`write_index`).
+the scenes both completed; the table's files, plot and web page (:func:`write_table3`,
+:func:`write_index`).
 """
 
 from __future__ import annotations
 
+import json
 import re
 from pathlib import Path
 
@@ -17,7 +19,8 @@ from plugins.perception.noise import NONE, true_pair_classes
 
 from .noise_calibration import match_detections
 
-__all__ = ["FAILURE_CLASSES", "failure_cause", "failure_class", "perception_errors", "score_look", "write_index"]
+__all__ = ["FAILURE_CLASSES", "failure_cause", "failure_class", "perception_errors", "score_look", "write_index",
+           "write_table3"]
 
 HELD_HEIGHT = 0.25  # m above the table: no tableware stands this high, a held one is
 
@@ -217,3 +220,103 @@ def write_index(out: Path, markdown: list[str], episodes: list[dict]) -> None:
             f"<pre>{html.escape(text)}</pre>{image}<h2>Episodes</h2><table><tr><th>episode</th><th>result</th>"
             f"<th>grasps</th><th>sim s</th></tr>{''.join(rows)}</table></body></html>\n")
     (out / "index.html").write_text(page)
+
+
+def write_table3(args, episodes, tasks, planners, wall: float, privileged=("oracle",), systems=None,
+                 peak_mb: float | None = None, merged_from=None) -> None:
+    """``table3.json``, ``table3.md``, ``table3.png`` and ``index.html`` under ``args.out`` from ``episodes``.
+
+    ``args``: the run's settings (noise, scenes, seed, scene_seeds, shard, objects, scene_set,
+    success_rates, max_grasps, image_size); a merge passes its runs' summed wall time, largest
+    peak memory and folders.
+    """
+    import resource
+
+    systems = systems or {p: ("oracle", p) for p in planners}
+    ours = next((s for s in reversed(planners) if systems[s][1] == "hsrn_pomdp"), planners[-1])
+    baselines = [s for s in planners if s != ours]
+    table = summarise(episodes, tasks, planners)
+    base = baselines[0] if baselines else ours
+    saving = time_saving(table, ours, base)
+    ideal_saving = time_saving(table, ours, base, "mean_ideal_grasps")
+    paired = paired_saving(episodes, tasks, ours, base)
+    against = {b: {"time_saving_percent": time_saving(table, ours, b),
+                   "time_saving_on_scenes_both_completed": paired_saving(episodes, tasks, ours, b)} for b in baselines}
+    causes = {s: {c: sum(1 for e in episodes if e["planner"] == s and not e["success"] and failure_class(e) == c)
+                  for c in FAILURE_CLASSES} for s in planners}
+    errors = perception_errors(episodes)
+    if peak_mb is None:
+        peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    perception_note = ", ".join(f"{p}{' (PRIVILEGED: simulator ground truth through the noise model)' if p in privileged else ''}"
+                                for p in dict.fromkeys(v[0] for v in systems.values()))
+    result = {"perception": perception_note, "systems": {k: list(v) for k, v in systems.items()},
+              "ours": ours, "against": against, "failure_causes": causes, "perception_errors": errors,
+              "noise": args.noise,
+              "scenes": args.scenes, "first_seed": args.seed, "scene_seeds": list(args.scene_seeds),
+              "shard": args.shard, "tasks": list(tasks), "max_grasps": args.max_grasps,
+              "image_size": args.image_size, "privileged": sorted(privileged),
+              "success_rates": str(args.success_rates),
+              "objects": args.objects, "scene_set": args.scene_set, "table": table, "time_saving_percent_vs_traversal": saving,
+              "time_saving_on_scenes_both_completed": paired,
+              "grasps_saved_with_an_ideal_robot_percent": ideal_saving,
+              "wall_s": round(wall, 1), "episodes": len(episodes),
+              "wall_s_per_episode": round(wall / max(len(episodes), 1), 1), "peak_rss_mb": round(peak_mb, 1)}
+    if merged_from:
+        result["merged_from"] = list(merged_from)
+    (args.out / "table3.json").write_text(json.dumps(result, indent=2))
+    seeds = list(args.scene_seeds)
+    if args.shard:
+        scenes = (f"scenes {', '.join(map(str, seeds))} of {args.objects} objects (shard {args.shard} of "
+                  f"{args.scenes} from seed {args.seed})")
+    elif seeds == list(range(args.seed, args.seed + len(seeds))):
+        scenes = f"{args.scenes} scenes of {args.objects} objects from seed {args.seed}"
+    else:
+        scenes = f"scenes {', '.join(map(str, seeds))} of {args.objects} objects"
+    if merged_from:
+        scenes += f" (merged from {len(merged_from)} runs)"
+    lines = ["# Table III: closed-loop episodes (simulated UR5e)", "",
+             f"Perception: **{perception_note}**" + (f", oracle noise {args.noise}. " if privileged else ". ") +
+             f"{scenes}, scene set "
+             f"`{args.scene_set}`; HSRN success rates: "
+             f"{result['success_rates']}; wall time {wall:.0f} s ({result['wall_s_per_episode']} s per episode), "
+             f"peak RSS {peak_mb:.0f} MB.", "",
+             "| task | planner | success | clean success | mean grasps | mean time (sim s) | mean wall s "
+             "| grasps, ideal robot |",
+             "|---|---|---|---|---|---|---|---|"]
+    for task, by_planner in table.items():
+        for planner, row in by_planner.items():
+            lines.append(f"| {task} | {planner} | {row['successes']}/{row['episodes']} | "
+                         f"{row['clean_successes']}/{row['episodes']} | {row['mean_grasps']} | "
+                         f"{row['mean_sim_s']} | {row['mean_wall_s']} | {row['mean_ideal_grasps']} |")
+    lines += ["", "Success: every target in the target area and the tree reports success; clean success: and no "
+              "non-target in the target area. Grasps, ideal robot: what the same planner needs on the same "
+              "scene when every grasp holds and exactly what rests stably on the grasped object comes along."]
+    for b in baselines:
+        if against[b]["time_saving_percent"]:
+            lines += ["", f"Time saved by {ours} vs {b} (%): "
+                      + ", ".join(f"{k} {v}" for k, v in against[b]["time_saving_percent"].items())]
+    if ideal_saving:
+        lines += ["", f"Grasps {ours} saves vs {base} with an ideal robot (%, the plans alone): "
+                  + ", ".join(f"{k} {v}" for k, v in ideal_saving.items())]
+    if paired:
+        cells = [f"{k} {v['percent']} ({v['scenes']} scenes)" for k, v in paired.items() if k != "mean"]
+        lines += ["", "On the scenes both completed (%): " + ", ".join(cells)
+                  + (f", mean {paired['mean']}" if "mean" in paired else "")]
+    lines += ["", "## Failure causes (failed episodes)", "", "| system | " + " | ".join(FAILURE_CLASSES) + " |",
+              "|---|" + "---|" * len(FAILURE_CLASSES)]
+    lines += [f"| {s} | " + " | ".join(str(causes[s][c]) for c in FAILURE_CLASSES) + " |" for s in planners]
+    if errors:
+        lines += ["", "## Perception errors per look (against the simulator's truth)", "",
+                  "| system | looks | missed an object | a phantom | a wrong relation | wrong pairs per true relation |",
+                  "|---|---|---|---|---|---|"]
+        lines += [f"| {s} | {v['looks']} | {v['looks_with_a_missed_object']:.1%} | {v['looks_with_a_phantom']:.1%} | "
+                  f"{v['looks_with_a_wrong_relation']:.1%} | {v['wrong_pairs_per_true_relation']:.3f} |"
+                  for s, v in errors.items()]
+    failed = [e for e in episodes if not e["success"]]
+    if failed:
+        lines += ["", "## Failed episodes", ""] + [f"- {failure_cause(e)} ({failure_class(e)})" for e in failed]
+    (args.out / "table3.md").write_text("\n".join(lines) + "\n")
+    if table:
+        plot_table(args.out / "table3.png", table, planners, perception_note)
+    write_index(args.out, lines, episodes)
+    print(json.dumps({"out": str(args.out), "table": table, "saving": saving, "wall_s": round(wall, 1)}))

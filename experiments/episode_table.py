@@ -23,6 +23,10 @@ holds and exactly what rests stably on the grasped object comes along; perfect p
 ``episodes.json`` (every episode), ``table3.json``, ``table3.md`` and ``table3.png``; with
 ``--step-reports`` also every grasp's step report (the paper's Fig. 7: camera image with the
 detections, the scene, the plan, the grasp) per episode, to look at a failure.
+
+Every episode depends on its own scene seed only (the robot's reset starts it from that seed),
+so ``--shard K/N`` runs a share of the scenes and ``--merge DIR ...`` joins the shards' outputs
+into the unsplit run's table (:mod:`.episode_shards`).
 """
 
 from __future__ import annotations
@@ -38,18 +42,8 @@ import numpy as np
 
 from executive.plugins import Command, PerceptionPlugin, PlannerPlugin, RobotPlugin
 
-from .episode_outcomes import (
-    FAILURE_CLASSES,
-    paired_saving,
-    plot_table,
-    time_saving,
-    summarise,
-    failure_cause,
-    failure_class,
-    perception_errors,
-    score_look,
-    write_index,
-)
+from .episode_outcomes import score_look, write_table3
+from .episode_shards import merge_runs, parse_shard, shard_seeds
 
 __all__ = ["EvalEpisodes", "EpisodeBus", "choose_targets", "ideal_grasps", "run_episode", "table3_scenes"]
 
@@ -215,11 +209,11 @@ def target_names(truth, targets) -> Any:
     return ",".join(category[t] for t in targets)
 
 
-def table3_scenes(robot, first_seed: int, count: int, by_name: bool = False):
-    """Table III's scenes on ``robot``: (seed, ground truth, targets per task), empty tables skipped."""
+def table3_scenes(robot, seeds, by_name: bool = False):
+    """Table III's scenes of ``seeds`` on ``robot``: (seed, ground truth, targets per task), empty tables skipped."""
     from executive.messages import SceneSpec
 
-    for seed in range(first_seed, first_seed + count):
+    for seed in seeds:
         robot.reset(SceneSpec(seed=seed))
         robot.observe()
         truth = robot.ground_truth()
@@ -290,7 +284,8 @@ def run_episode(bus: EpisodeBus, system: str, task: str, targets, seed: int, max
 
 
 class _EpisodeRobot:
-    """The shared simulator plus what an episode's bookkeeping needs (start clock, object ids)."""
+    """The simulator every episode resets (to its own seed, fully) plus what an episode's
+    bookkeeping needs (start clock, object ids)."""
 
     def __init__(self, robot):
         self._robot = robot
@@ -334,8 +329,17 @@ class EvalEpisodes(Command):
         parser.add_argument("--step-reports", action="store_true",
                             help="write each episode's grasp steps (camera image with detections, scene, plan, grasp) "
                                  "under OUT/episodes/scene<seed>_<task>_<planner>/steps/")
+        parser.add_argument("--shard", default=None, metavar="K/N",
+                            help="run only shard K of N of the scenes (every N-th seed from the K-th), e.g. one "
+                                 "process or machine each for K = 1..N; --merge joins their outputs into the table "
+                                 "the unsplit run writes")
+        parser.add_argument("--merge", type=Path, nargs="+", default=None, metavar="DIR",
+                            help="run nothing: join the outputs (episodes.json, table3.json) of runs with the same "
+                                 "settings and disjoint scenes, e.g. the shards of one run, into one table under --out")
 
     def run(self, args: argparse.Namespace) -> int:
+        if args.merge:
+            return self._merge(args)
         from plugins.robots.sapien_ur5e.robot_plugin import SapienUR5eRobot
 
         tasks = [t.strip() for t in args.tasks.split(",") if t.strip()]
@@ -362,6 +366,14 @@ class EvalEpisodes(Command):
             print(f"error: {'unknown task ' + bad[0] + ' (tasks: ST, MT, TC)' if bad else '--scenes must be at least 1'}",
                   file=sys.stderr)
             return 2
+        try:
+            args.scene_seeds = shard_seeds(args.seed, args.scenes, parse_shard(args.shard) if args.shard else None)
+        except ValueError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+        if not args.scene_seeds:
+            print(f"error: --shard {args.shard} of {args.scenes} scenes has no scene", file=sys.stderr)
+            return 2
         # checked here, not by the parser: the scene sampler (scipy) stays out of every CLI start
         from plugins.robots.sapien_ur5e.world.scene_sampler import SCENE_SETS
 
@@ -369,8 +381,10 @@ class EvalEpisodes(Command):
             print(f"error: unknown scene set {args.scene_set!r} (one of {', '.join(SCENE_SETS)})", file=sys.stderr)
             return 2
         width, _, height = args.image_size.partition("x")
+        # the robot's own seed stays the default: a scene's camera noise is drawn from its seed alone,
+        # whichever run (--seed, --scenes, --shard) it is part of
         robot = _EpisodeRobot(SapienUR5eRobot(objects=args.objects, image_width=int(width), image_height=int(height),
-                                              seed=args.seed, scene_set=args.scene_set))
+                                              scene_set=args.scene_set))
         args.out.mkdir(parents=True, exist_ok=True)
         episodes: list[dict] = []
         started = time.monotonic()
@@ -384,7 +398,7 @@ class EvalEpisodes(Command):
             return 2
         try:
             by_name = any(p != "oracle" for p, _ in systems.values())
-            for seed, truth, chosen in table3_scenes(robot, args.seed, args.scenes, by_name):
+            for seed, truth, chosen in table3_scenes(robot, args.scene_seeds, by_name):
                 for task in tasks:
                     for planner in planners:
                         ideal = ideal_grasps(bus.switch.planners[systems[planner][1]], truth, chosen[task])
@@ -401,86 +415,26 @@ class EvalEpisodes(Command):
                               f"{'success' if record['success'] else 'FAILED'} grasps={record['grasps']} "
                               f"sim={record['sim_s']:.1f} s wall={record['wall_s']:.1f} s", file=sys.stderr, flush=True)
                         (args.out / "episodes.json").write_text(json.dumps(episodes, indent=2, default=str))
-            self._write(args, episodes, tasks, planners, time.monotonic() - started, bus.privileged, systems)
+            write_table3(args, episodes, tasks, planners, time.monotonic() - started, bus.privileged, systems)
         finally:
             # results are on disk before the bus and the simulator go down
             bus.close()
             robot._robot.close()
         return 0
 
-    def _write(self, args, episodes, tasks, planners, wall: float, privileged=("oracle",), systems=None) -> None:
-        import resource
-
-        systems = systems or {p: ("oracle", p) for p in planners}
-        ours = next((s for s in reversed(planners) if systems[s][1] == "hsrn_pomdp"), planners[-1])
-        baselines = [s for s in planners if s != ours]
-        table = summarise(episodes, tasks, planners)
-        base = baselines[0] if baselines else ours
-        saving = time_saving(table, ours, base)
-        ideal_saving = time_saving(table, ours, base, "mean_ideal_grasps")
-        paired = paired_saving(episodes, tasks, ours, base)
-        against = {b: {"time_saving_percent": time_saving(table, ours, b),
-                       "time_saving_on_scenes_both_completed": paired_saving(episodes, tasks, ours, b)} for b in baselines}
-        causes = {s: {c: sum(1 for e in episodes if e["planner"] == s and not e["success"] and failure_class(e) == c)
-                      for c in FAILURE_CLASSES} for s in planners}
-        errors = perception_errors(episodes)
-        peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-        perception_note = ", ".join(f"{p}{' (PRIVILEGED: simulator ground truth through the noise model)' if p in privileged else ''}"
-                                    for p in dict.fromkeys(v[0] for v in systems.values()))
-        result = {"perception": perception_note, "systems": {k: list(v) for k, v in systems.items()},
-                  "ours": ours, "against": against, "failure_causes": causes, "perception_errors": errors,
-                  "noise": args.noise,
-                  "scenes": args.scenes, "first_seed": args.seed,
-                  "success_rates": str(args.success_rates),
-                  "objects": args.objects, "scene_set": args.scene_set, "table": table, "time_saving_percent_vs_traversal": saving,
-                  "time_saving_on_scenes_both_completed": paired,
-                  "grasps_saved_with_an_ideal_robot_percent": ideal_saving,
-                  "wall_s": round(wall, 1), "episodes": len(episodes),
-                  "wall_s_per_episode": round(wall / max(len(episodes), 1), 1), "peak_rss_mb": round(peak_mb, 1)}
-        (args.out / "table3.json").write_text(json.dumps(result, indent=2))
-        lines = ["# Table III: closed-loop episodes (simulated UR5e)", "",
-                 f"Perception: **{perception_note}**" + (f", oracle noise {args.noise}. " if privileged else ". ") +
-                 f"{args.scenes} scenes of {args.objects} objects from seed {args.seed}, scene set "
-                 f"`{args.scene_set}`; HSRN success rates: "
-                 f"{result['success_rates']}; wall time {wall:.0f} s ({result['wall_s_per_episode']} s per episode), "
-                 f"peak RSS {peak_mb:.0f} MB.", "",
-                 "| task | planner | success | clean success | mean grasps | mean time (sim s) | mean wall s "
-                 "| grasps, ideal robot |",
-                 "|---|---|---|---|---|---|---|---|"]
-        for task, by_planner in table.items():
-            for planner, row in by_planner.items():
-                lines.append(f"| {task} | {planner} | {row['successes']}/{row['episodes']} | "
-                             f"{row['clean_successes']}/{row['episodes']} | {row['mean_grasps']} | "
-                             f"{row['mean_sim_s']} | {row['mean_wall_s']} | {row['mean_ideal_grasps']} |")
-        lines += ["", "Success: every target in the target area and the tree reports success; clean success: and no "
-                  "non-target in the target area. Grasps, ideal robot: what the same planner needs on the same "
-                  "scene when every grasp holds and exactly what rests stably on the grasped object comes along."]
-        for b in baselines:
-            if against[b]["time_saving_percent"]:
-                lines += ["", f"Time saved by {ours} vs {b} (%): "
-                          + ", ".join(f"{k} {v}" for k, v in against[b]["time_saving_percent"].items())]
-        if ideal_saving:
-            lines += ["", f"Grasps {ours} saves vs {base} with an ideal robot (%, the plans alone): "
-                      + ", ".join(f"{k} {v}" for k, v in ideal_saving.items())]
-        if paired:
-            cells = [f"{k} {v['percent']} ({v['scenes']} scenes)" for k, v in paired.items() if k != "mean"]
-            lines += ["", "On the scenes both completed (%): " + ", ".join(cells)
-                      + (f", mean {paired['mean']}" if "mean" in paired else "")]
-        lines += ["", "## Failure causes (failed episodes)", "", "| system | " + " | ".join(FAILURE_CLASSES) + " |",
-                  "|---|" + "---|" * len(FAILURE_CLASSES)]
-        lines += [f"| {s} | " + " | ".join(str(causes[s][c]) for c in FAILURE_CLASSES) + " |" for s in planners]
-        if errors:
-            lines += ["", "## Perception errors per look (against the simulator's truth)", "",
-                      "| system | looks | missed an object | a phantom | a wrong relation | wrong pairs per true relation |",
-                      "|---|---|---|---|---|---|"]
-            lines += [f"| {s} | {v['looks']} | {v['looks_with_a_missed_object']:.1%} | {v['looks_with_a_phantom']:.1%} | "
-                      f"{v['looks_with_a_wrong_relation']:.1%} | {v['wrong_pairs_per_true_relation']:.3f} |"
-                      for s, v in errors.items()]
-        failed = [e for e in episodes if not e["success"]]
-        if failed:
-            lines += ["", "## Failed episodes", ""] + [f"- {failure_cause(e)} ({failure_class(e)})" for e in failed]
-        (args.out / "table3.md").write_text("\n".join(lines) + "\n")
-        if table:
-            plot_table(args.out / "table3.png", table, planners, perception_note)
-        write_index(args.out, lines, episodes)
-        print(json.dumps({"out": str(args.out), "table": table, "saving": saving, "wall_s": round(wall, 1)}))
+    def _merge(self, args: argparse.Namespace) -> int:
+        """``--merge DIR ...``: the runs' episodes in one table under ``--out``, as one run would write it."""
+        args.out.mkdir(parents=True, exist_ok=True)
+        try:
+            merged, episodes = merge_runs(args.merge, args.out)
+        except ValueError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+        (args.out / "episodes.json").write_text(json.dumps(episodes, indent=2, default=str))
+        systems = {name: tuple(pair) for name, pair in merged["systems"].items()}
+        settings = argparse.Namespace(out=args.out, seed=merged["first_seed"], shard=None,
+                                      **{k: merged[k] for k in ("scenes", "scene_seeds", "noise", "objects", "scene_set",
+                                                                "success_rates", "max_grasps", "image_size")})
+        write_table3(settings, episodes, merged["tasks"], list(systems), merged["wall_s"], merged["privileged"], systems,
+                    peak_mb=merged["peak_rss_mb"], merged_from=merged["merged_from"])
+        return 0
