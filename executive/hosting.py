@@ -1,9 +1,12 @@
 """Plugins as bus nodes: serving their verbs, and calling them from trees and other plugins.
 
 * :class:`PluginHost` serves one plugin: a zenoh queryable per verb of its kind
-  (``<prefix>/<namespace>/<kind>/<plugin>/<verb>``) and its liveliness token.  Calls into one
-  plugin are serialised: simulators and models are not thread-safe, and a robot does one thing
-  at a time anyway.
+  (``<prefix>/<namespace>/<kind>/<plugin>/<verb>``) and its liveliness token.  Several callers
+  are served at once (:mod:`.bus.service`), but calls into a plugin that is not
+  :attr:`~.plugins.Plugin.REENTRANT` take turns: simulators and models are not thread-safe, and a
+  robot does one thing at a time anyway.  A robot obeys only the run that reset it
+  (:mod:`.bus.claim`); the limits and the claim are checked before the plugin's turn, so a
+  refusal never waits for a motion.
 * :class:`PluginCalls` is the calling side for one run: it knows which plugin serves each kind
   and turns ``call_async("planner", "plan", scene, targets)`` into a bus request whose reply is
   decoded back into messages.  Tree action nodes use it, and so do plugins that need a peer
@@ -20,6 +23,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import signal
 import sys
 import threading
@@ -30,6 +34,7 @@ from typing import Any, Iterable, Mapping
 
 import zenoh
 
+from .bus.claim import Claim
 from .bus.keys import DEFAULT_NAMESPACE, DEFAULT_PREFIX, alive_key, service_key
 from .bus.node import NodeServer
 from .bus.rpc import DEFAULT_MAX_REQUEST_BYTES, CallResult, Client, PendingCall
@@ -80,18 +85,29 @@ class PluginHost:
         self.kind = plugin.KIND
         self.name = plugin.NAME or type(plugin).__name__
         self.limits = limits or RequestLimits()
-        self._lock = threading.Lock()
+        # one lock for every verb of a plugin that is not reentrant; none for one that is
+        self._lock = contextlib.nullcontext() if plugin.REENTRANT else threading.Lock()
+        self.claim = (Claim(session, f"{self.kind} {self.name}", plugin.CLAIM_VERB, plugin.CLAIMED_VERBS)
+                      if plugin.CLAIM_VERB else None)
         self._node = NodeServer(session, self.kind, self.name, namespace, prefix)
         for verb in VERBS[self.kind].values():
-            self._node.serve(verb.name, self._handler(verb), max_request_bytes=self.limits.max_request_bytes)
+            self._node.serve(verb.name, self._handler(verb), with_caller=True,
+                             max_request_bytes=self.limits.max_request_bytes)
         self._node.announce()
+
+    @property
+    def services(self):
+        """The node's services by verb (their counters, for monitoring and tests)."""
+        return self._node.services
 
     def _handler(self, verb):
         method = getattr(self.plugin, verb.name)
 
-        def handle(request: Any) -> Any:
+        def handle(request: Any, caller: str | None) -> Any:
             self.limits.check(request)  # before anything is built from it
             args = verb.decode_request(request)  # a MessageError becomes a structured error reply
+            if self.claim is not None:
+                self.claim.admit(verb.name, caller)  # ForeignRun for another run's robot call
             with self._lock:
                 result = method(*args)
             return verb.encode_reply(result)
@@ -124,7 +140,9 @@ class PendingPluginCall:
         if result is None:
             return None
         if not result.ok:
-            return Outcome(ok=False, error=f"{result.kind.value}: {result.message}", kind=result.kind.value)
+            # a remote error names its type (ForeignRun, MessageError, ...) before the message
+            what = f"{result.remote_type}: {result.message}" if result.remote_type else result.message
+            return Outcome(ok=False, error=f"{result.kind.value}: {what}", kind=result.kind.value)
         try:
             return Outcome(ok=True, value=self._verb.decode_reply(result.value))
         except ValueError as exc:

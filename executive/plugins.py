@@ -68,6 +68,14 @@ class Plugin(ABC):
     # calls the robot's ground_truth). A run with this plugin remote serves the embedded plugins
     # of these kinds on the network session, where it can reach them; all others stay private.
     PEER_KINDS: ClassVar[tuple[str, ...]] = ()
+    # Whether the plugin's methods may run concurrently (calls of several callers at once). False:
+    # its host serialises every call of every verb (simulators and models are not thread-safe);
+    # pure planners say True. docs/design.md 4.4.
+    REENTRANT: ClassVar[bool] = False
+    # The verb whose caller's run becomes the plugin's owner, and the verbs only that run may
+    # call (docs/protocol.md, Runs); None: anyone may call anything.
+    CLAIM_VERB: ClassVar[str | None] = None
+    CLAIMED_VERBS: ClassVar[tuple[str, ...]] = ()
 
     def __init__(self, **options: Any):
         if options:
@@ -124,6 +132,10 @@ class PlannerPlugin(Plugin):
 
 class RobotPlugin(Plugin):
     KIND = "robot"
+    # A robot obeys the run that reset it; the others' reset, observe and execute are refused
+    # (ground_truth stays open: a privileged perception calls it from its own session).
+    CLAIM_VERB = "reset"
+    CLAIMED_VERBS = ("reset", "observe", "execute")
     # The robot's measured capability file (per-category grasp, carry and drag rates), which
     # planners that model the robot read; written by the robot's calibration.  None: unmeasured.
     CAPABILITIES_FILE: ClassVar[Path | None] = None

@@ -75,9 +75,11 @@ def decode_frame(frame: bytes):
     return walk(header["body"])
 
 
-def call(session, key: str, request: dict):
-    """(ok, tree): one query on ``key``; ok False with the error frame's tree."""
-    for reply in session.get(key, payload=encode_frame(request), timeout=60.0):
+def call(session, key: str, request: dict, caller: str | None = None):
+    """(ok, tree): one query on ``key``; ok False with the error frame's tree. ``caller``: the
+    calling session's id, sent as the query attachment (Runs)."""
+    attachment = json.dumps({"caller": caller}).encode() if caller is not None else None
+    for reply in session.get(key, payload=encode_frame(request), attachment=attachment, timeout=60.0):
         if reply.ok is not None:
             return True, decode_frame(reply.ok.payload.to_bytes())
         return False, decode_frame(reply.err.payload.to_bytes())
@@ -103,6 +105,13 @@ def _serve(spec: str, endpoint: str) -> tuple[subprocess.Popen, str]:
     raise RuntimeError(f"{spec} did not start: {process.wait()}")
 
 
+def client_config(endpoints: list[str]) -> zenoh.Config:
+    config = zenoh.Config()
+    config.insert_json5("mode", '"peer"')  # a client would attach to one of the three only
+    config.insert_json5("connect/endpoints", json.dumps(endpoints))
+    return config
+
+
 @pytest.fixture(scope="module")
 def bus():
     endpoints, processes, prefixes = [], [], {}
@@ -114,10 +123,7 @@ def bus():
             endpoints.append(endpoint)
             processes.append(process)
             prefixes[kind] = prefix
-        config = zenoh.Config()
-        config.insert_json5("mode", '"peer"')  # a client would attach to one of the three only
-        config.insert_json5("connect/endpoints", json.dumps(endpoints))
-        session = zenoh.open(config)
+        session = zenoh.open(client_config(endpoints))
         deadline = time.monotonic() + 30
         while time.monotonic() < deadline:  # every node's liveliness token, as the doc says to wait
             alive = {str(r.ok.key_expr) for r in session.liveliness().get("tabletop/doc/@alive/**", timeout=2.0) if r.ok}
@@ -125,7 +131,7 @@ def bus():
                 break
             time.sleep(0.2)
         assert len(alive) == 3, alive
-        yield session, prefixes
+        yield session, prefixes, endpoints
         session.close()
     finally:
         for process in processes:
@@ -138,7 +144,7 @@ def bus():
 
 
 def test_a_client_written_from_the_doc_observes_perceives_and_plans(bus):
-    session, keys = bus
+    session, keys, _ = bus
     ok, observation = call(session, f"{keys['robot']}/observe", {})
     assert ok and observation["type"] == "Observation"
     body = observation["body"]
@@ -168,8 +174,30 @@ def test_a_client_written_from_the_doc_observes_perceives_and_plans(bus):
 
 
 def test_the_doc_error_frames(bus):
-    session, keys = bus
+    session, keys, _ = bus
     ok, error = call(session, f"{keys['planner']}/plan", {"scene": {"type": "SceneGraph", "body": {"version": 1}}})
     assert not ok and error["error"]["type"] == "MessageError" and "targets" in error["error"]["message"]
     replies = list(session.get(f"{keys['planner']}/plan", payload=b"not a frame", timeout=10.0))
     assert decode_frame(replies[0].err.payload.to_bytes())["error"]["type"] == "CodecError"
+
+
+def test_the_session_that_resets_the_robot_owns_it(bus):
+    """Runs: a reset with the caller attachment claims the robot for that session; another
+    session's reset is refused with ForeignRun until the owner's session is gone."""
+    session, keys, endpoints = bus
+    spec = {"spec": {"type": "SceneSpec", "body": {"version": 1, "seed": 0, "options": {}}}}
+    run = zenoh.open(client_config(endpoints))
+    me, other = str(run.info.zid()), str(session.info.zid())
+    try:
+        ok, reply = call(run, f"{keys['robot']}/reset", spec, caller=me)
+        assert ok and reply == {}
+        ok, error = call(session, f"{keys['robot']}/reset", spec, caller=other)
+        assert not ok and error["error"]["type"] == "ForeignRun" and me in error["error"]["message"]
+        ok, observation = call(run, f"{keys['robot']}/observe", {}, caller=me)
+        assert ok and observation["type"] == "Observation"
+    finally:
+        run.close()
+    deadline = time.monotonic() + 10
+    while not call(session, f"{keys['robot']}/reset", spec, caller=other)[0]:
+        assert time.monotonic() < deadline, "the claim outlived its session"
+        time.sleep(0.1)

@@ -8,7 +8,7 @@ import zenoh
 
 from .keys import DEFAULT_NAMESPACE, DEFAULT_PREFIX, alive_key, service_key
 from .liveliness import declare_alive
-from .rpc import Handler, Service
+from .service import Handler, Service
 
 __all__ = ["NodeServer"]
 
@@ -45,10 +45,11 @@ class NodeServer:
     def key(self, verb: str) -> str:
         return service_key(self.kind, self.plugin, verb, self.namespace, self.prefix)
 
-    def serve(self, verb: str, handler: Handler, **limits: int) -> Service:
+    def serve(self, verb: str, handler: Handler, **options: Any) -> Service:
+        """Serve ``verb``; ``options`` go to :class:`Service` (limits, workers, ``with_caller``)."""
         if verb in self.services:
             raise ValueError(f"{self.key(verb)} is already served")
-        service = self.services[verb] = Service(self.session, self.key(verb), handler, **limits)
+        service = self.services[verb] = Service(self.session, self.key(verb), handler, **options)
         return service
 
     def announce(self) -> None:

@@ -16,19 +16,22 @@ Error kinds seen by callers (:class:`ErrorKind`):
 ``no_server``     nothing serves the key right now (known before anything is sent)
 ``cancelled``     the caller cancelled (BT halt)
 
-Threads: the zenoh callback threads only enqueue queries or store replies. Handlers run on one
-worker thread per :class:`Service` (so a seconds-long robot motion never stalls zenoh, and requests to
-one service are handled in order); replies are decoded on the caller's thread.
+Every query carries the calling session's id as its attachment (``{"caller": "<zid>"}``,
+:func:`.service.caller_attachment`): a service keeps one queue per caller, and a robot host accepts
+its run's calls only (docs/protocol.md, Runs).
+
+Threads: the zenoh callback threads only enqueue queries or store replies. Handlers run on a small
+pool of worker threads per :class:`Service` (:mod:`.service`: a seconds-long robot motion never
+stalls zenoh, one caller's requests are handled in order, and one caller's slow request does not
+hold up another's); replies are decoded on the caller's thread.
 """
 
 from __future__ import annotations
 
 import enum
 import logging
-import queue
 import threading
 import time
-import traceback
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -39,6 +42,7 @@ from zenoh.handlers import Callback
 from .codec import CodecError, decode, encode
 from .keys import InvalidKeyError, alive_pattern, parse_service_key
 from .liveliness import LivelinessWatcher
+from .service import DEFAULT_MAX_REQUEST_BYTES, Handler, Service, caller_attachment, error_tree
 
 __all__ = [
     "CallError",
@@ -53,8 +57,6 @@ __all__ = [
 ]
 
 _log = logging.getLogger(__name__)
-
-Handler = Callable[[Any], Any]
 
 
 class ErrorKind(str, enum.Enum):
@@ -113,125 +115,6 @@ class CallResult:
             return RemoteError(self.remote_type or "Error", self.message, self.key)
         assert self.kind is not None
         return CallError(self.kind, self.message, self.key)
-
-
-def error_tree(error_type: str, message: str) -> dict[str, Any]:
-    """The structured error a service sends (``{"error": {"type", "message"}}``)."""
-    # Exception texts may hold lone surrogates (undecodable file names); make sure they encode.
-    clean = lambda text: str(text).encode("utf-8", "replace").decode("utf-8")  # noqa: E731
-    return {"error": {"type": clean(error_type), "message": clean(message)}}
-
-
-# ------------------------------------------------------------------------------------ server side
-
-
-_STOP = object()
-DEFAULT_MAX_REQUEST_BYTES = 64 * 1024 * 1024  # a 640x480 RGB-D observation is 1.5 MB
-
-
-class Service:
-    """Serve ``handler(request) -> reply`` on the queryable ``key``.
-
-    Queries are queued by the zenoh callback and handled one at a time on a worker thread. A
-    malformed payload, a handler exception or an unencodable reply becomes an error reply; the
-    service keeps serving either way. ``close()`` stops accepting queries, answers the ones still
-    queued with a ``ServiceClosed`` error and waits for the request in progress.
-    """
-
-    def __init__(self, session: zenoh.Session, key: str, handler: Handler, *, name: str | None = None,
-                 max_request_bytes: int = DEFAULT_MAX_REQUEST_BYTES) -> None:
-        self.key = key
-        self._handler = handler
-        self.max_request_bytes = int(max_request_bytes)
-        self._queue: queue.SimpleQueue[Any] = queue.SimpleQueue()
-        self._closing = threading.Event()
-        self._lock = threading.Lock()
-        self.served = 0  # replies sent (ok or error); handy for monitoring and tests
-        self.failed = 0  # of which error replies
-        self._worker = threading.Thread(target=self._serve, name=name or f"service {key}", daemon=True)
-        self._worker.start()
-        # complete=True: this queryable answers for the whole key, so zenoh may route to it alone.
-        self._queryable = session.declare_queryable(key, self._queue.put, complete=True)
-
-    def _serve(self) -> None:
-        while True:
-            query = self._queue.get()
-            if query is _STOP:
-                return
-            try:
-                self._answer(query)
-            except Exception:  # never let one query kill the worker
-                _log.exception("service %s failed to answer a query", self.key)
-            finally:
-                try:
-                    query.drop()  # finalizes the query so the caller's get completes at once
-                except Exception:
-                    pass
-
-    def _answer(self, query: zenoh.Query) -> None:
-        if self._closing.is_set():
-            self._reply_error(query, "ServiceClosed", f"service {self.key} is shutting down")
-            return
-        payload = query.payload
-        if payload is None:
-            self._reply_error(query, "BadRequest", "query carries no payload")
-            return
-        if len(payload) > self.max_request_bytes:  # refused before it is copied or decoded
-            self._reply_error(query, "PayloadTooLarge", f"request of {len(payload)} bytes exceeds this service's "
-                                                        f"limit of {self.max_request_bytes} bytes")
-            return
-        try:
-            request = decode(payload.to_bytes())
-        except CodecError as exc:
-            self._reply_error(query, "CodecError", f"malformed request: {exc}")
-            return
-        try:
-            reply = self._handler(request)
-        except Exception as exc:
-            _log.debug("handler of %s raised", self.key, exc_info=True)
-            self._reply_error(query, type(exc).__name__, str(exc) or "".join(traceback.format_exception_only(exc)).strip())
-            return
-        try:
-            frame = encode(reply)
-        except CodecError as exc:
-            self._reply_error(query, "CodecError", f"handler returned a value that cannot be sent: {exc}")
-            return
-        query.reply(query.key_expr, frame)
-        with self._lock:
-            self.served += 1
-
-    def _reply_error(self, query: zenoh.Query, error_type: str, message: str) -> None:
-        query.reply_err(encode(error_tree(error_type, message)))
-        with self._lock:
-            self.served += 1
-            self.failed += 1
-
-    @property
-    def backlog(self) -> int:
-        """Queries received and not yet picked up by the worker."""
-        return self._queue.qsize()
-
-    @property
-    def closing(self) -> bool:
-        return self._closing.is_set()
-
-    def close(self, timeout_s: float = 10.0) -> None:
-        """Stop serving; wait up to ``timeout_s`` for the request being handled to finish."""
-        if self._closing.is_set():
-            return
-        self._closing.set()
-        try:
-            self._queryable.undeclare()
-        except Exception:  # session already closed
-            pass
-        self._queue.put(_STOP)
-        self._worker.join(timeout_s)
-
-    def __enter__(self) -> Service:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
 
 
 # ------------------------------------------------------------------------------------ client side
@@ -379,6 +262,8 @@ class Client:
 
     def __init__(self, session: zenoh.Session) -> None:
         self._session = session
+        self.caller = str(session.info.zid())  # who this client's queries say they come from
+        self._attachment = caller_attachment(self.caller)
         self._lock = threading.Lock()
         self._queriers: dict[str, Any] = {}
         self._watchers: dict[str, LivelinessWatcher] = {}
@@ -423,6 +308,7 @@ class Client:
             key,
             Callback(pending._on_reply, pending._on_done),
             payload=payload,
+            attachment=self._attachment,
             timeout=timeout_s,
             # NONE: hand over the reply as soon as it arrives instead of consolidating at the end.
             consolidation=zenoh.ConsolidationMode.NONE,

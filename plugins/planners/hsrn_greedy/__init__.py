@@ -50,6 +50,7 @@ class HsrnGreedyPlanner(SrtPlanner):
     """Most likely SRT, grasp the parent of stable support, no target grouping, no uncertainty."""
 
     NAME = "hsrn_greedy"
+    REENTRANT = True  # a pure function of its request: callers are served concurrently
 
     def __init__(self, **options):
         super().__init__(**options)

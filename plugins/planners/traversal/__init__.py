@@ -51,6 +51,7 @@ class TraversalPlanner(SrtPlanner):
     """VMRN-style: one object per grasp, everything above a target first, leaf to root."""
 
     NAME = "traversal"
+    REENTRANT = True  # a pure function of its request: callers are served concurrently
 
     def __init__(self, **options):
         super().__init__(**options)  # takes no options; the base rejects unknown ones
