@@ -40,10 +40,12 @@ from .bus.node import NodeServer
 from .bus.rpc import DEFAULT_MAX_REQUEST_BYTES, CallResult, Client, PendingCall
 from .bus.session import bus_options_from_args, network_config, open_private_session, open_session_from_args
 from .messages import MessageError
+from .outages import NodeMonitor
 from .plugins import (DEFAULT_PLUGINS, KINDS, VERBS, PeerCalls, Plugin, PluginError, load_plugin, plugin_class,
                       plugin_node_name, with_robot_capabilities)
 
 NODE_WAIT_S = 30.0
+SESSION_CLOSE_WAIT_S = 0.3
 
 
 @dataclass(frozen=True)
@@ -244,8 +246,12 @@ class PluginSet:
     """
 
     def __init__(self, calls: PluginCalls, hosts: list[PluginHost], sessions: list[zenoh.Session],
-                 plugins: list[Plugin], public_kinds: Iterable[str] = (), networked: bool = False):
+                 plugins: list[Plugin], public_kinds: Iterable[str] = (), networked: bool = False,
+                 nodes: NodeMonitor | None = None, node_wait_s: float = NODE_WAIT_S):
         self.calls = calls
+        # the plugin nodes' outages since the run began (the recovery nodes and the report read it)
+        self.nodes = nodes
+        self.node_wait_s = node_wait_s  # how long a recovery node waits for a node to come back
         self._hosts = hosts
         self._sessions = sessions
         self._plugins = plugins
@@ -255,6 +261,8 @@ class PluginSet:
         # how long close() waits for a request a plugin is still handling (an interrupted run
         # does not wait for the robot's motion to end)
         self.close_timeout_s = 10.0
+        # how long close() waits for the zenoh sessions to close (see _close_sessions)
+        self.session_close_wait_s = SESSION_CLOSE_WAIT_S
 
     @classmethod
     def start(cls, names: Mapping[str, str], remote: Iterable[str] = (),
@@ -317,10 +325,11 @@ class PluginSet:
                 where = ", ".join(f"{k} '{calls.names[k]}'" for k in missing)
                 raise PluginError(f"no bus node for {where} after {node_wait_s:.0f} s "
                                   f"(is `executive serve` running with the same --namespace and endpoints?)")
+            nodes = NodeMonitor(calls, wanted)
         except BaseException:
             cls(calls, hosts, sessions, plugins).close()  # type: ignore[arg-type]
             raise
-        return cls(calls, hosts, sessions, plugins, public, network_session is not None)
+        return cls(calls, hosts, sessions, plugins, public, network_session is not None, nodes, node_wait_s)
 
     @property
     def privileged_kinds(self) -> list[str]:
@@ -339,6 +348,8 @@ class PluginSet:
         return self.calls.call(kind, verb, *args, timeout_s=timeout_s)
 
     def close(self) -> None:
+        if self.nodes is not None:
+            self.nodes.close()
         for host in self._hosts:
             host.close(self.close_timeout_s)
         if self.calls is not None:
@@ -346,17 +357,40 @@ class PluginSet:
                 client.close()
         for plugin in self._plugins:
             plugin.close()
-        for session in reversed(self._sessions):
-            try:
-                session.close()
-            except zenoh.ZError as exc:  # a close that times out under load must not hide the run's result
-                print(f"warning: zenoh session close: {exc}", file=sys.stderr)
+        _close_sessions(self._sessions, self.session_close_wait_s)
 
     def __enter__(self) -> "PluginSet":
         return self
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def _close_one(session: zenoh.Session) -> None:
+    try:
+        session.close()
+    except zenoh.ZError as exc:  # a close that times out under load must not hide the run's result
+        print(f"warning: zenoh session close: {exc}", file=sys.stderr)
+
+
+def _close_sessions(sessions: list[zenoh.Session], wait_s: float) -> None:
+    """Close the sessions, each on its own thread, waiting at most ``wait_s`` for them all.
+
+    A session whose peer froze can take zenoh's open timeout (10 s) to close: its connector is
+    in a handshake the frozen process will never answer (the kernel still accepts the TCP
+    connection). The run's work is done by then, and a process that exits closes its sockets,
+    so the run does not wait for it.
+    """
+    threads = [threading.Thread(target=_close_one, args=(s,), name="zenoh session close", daemon=True)
+               for s in sessions]
+    for thread in threads:
+        thread.start()
+    deadline = time.monotonic() + wait_s
+    for thread in threads:
+        thread.join(max(0.0, deadline - time.monotonic()))
+    if any(thread.is_alive() for thread in threads):
+        print(f"note: a zenoh session is still closing after {wait_s:g} s (a peer does not answer); "
+              f"not waiting for it", file=sys.stderr)
 
 
 def serve_forever(kind: str, name: str, options: Mapping[str, Any], args: argparse.Namespace,

@@ -101,7 +101,7 @@ def srt_svg(scene: dict, targets: set[int] | None = None, grasped: int | None = 
 
 def timeline_svg(events: list[dict], width: int = 900) -> str:
     """Each action and condition node's RUNNING spans and end statuses over the run's wall time."""
-    events = [e for e in events if e.get("id") not in _INNER_NODES]
+    events = [e for e in events if "to" in e and e.get("id") not in _INNER_NODES]  # not the outage lines
     if not events:
         return '<p class="empty">no tree log</p>'
     end = max(e["t"] for e in events) or 1.0
@@ -192,6 +192,11 @@ def build_report(out: str | Path) -> Path:
                     f"{html.escape(', '.join(summary['privileged_plugins']))}</p>")
     if failures:
         body.append(f"<h2>Failures, in order</h2><ol>{failures}</ol>")
+    outages = "".join(f"<li>{html.escape(str(o.get('kind')))} node {html.escape(str(o.get('node')))}: gone at "
+                      f"{o.get('lost_s')} s, " + (f"back at {o['back_s']} s" if o.get("back_s") is not None
+                                                   else "not back") + "</li>" for o in summary.get("outages", []))
+    if outages:
+        body.append(f"<h2>Plugin node outages</h2><ol>{outages}</ol>")
     body.append("<h2>Tree timeline</h2>" + timeline_svg(events))
     body.append("<h2>Steps</h2>")
     for k, path in enumerate(plans, start=1):

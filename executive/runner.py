@@ -88,6 +88,7 @@ class RunReport:
         self.started = time.monotonic()
         self.events: list[dict] = []
         self.tree = None  # set once loaded: the report reads finished nodes' replies
+        self.nodes = None  # the run's NodeMonitor, once the plugins are up: outages go to the log
         self.plans = 0
         self.grasps = 0
         self.grasp_seconds = 0.0  # simulated (or real) execution time the robot reported
@@ -104,7 +105,31 @@ class RunReport:
                 for old in steps.glob(pattern):
                     old.unlink()
 
+    def record_outages(self) -> None:
+        """Log the plugin nodes' comings and goings since the last call (the tick thread's job:
+        the monitor only records them on zenoh's threads)."""
+        if self.nodes is None:
+            return
+        for change in self.nodes.take_events():
+            event = {"t": round(change["at"] - self.started, 4), "plugin_node": change["node"],
+                     "kind": change["kind"], "event": change["event"]}
+            if self.progress is not None:
+                what = "went away" if change["event"] == "lost" else "is back"
+                print(f"[{event['t']:8.2f} s] {change['kind']} node {change['node']} {what}", file=self.progress,
+                      flush=True)
+            if self._log is not None:
+                self._log.write(json.dumps(event) + "\n")
+
+    def outages(self) -> list[dict]:
+        """The run's plugin node outages, in seconds since the run started."""
+        if self.nodes is None:
+            return []
+        at = lambda t: None if t is None else round(t - self.started, 3)  # noqa: E731
+        return [{"kind": o["kind"], "node": o["node"], "lost_s": at(o["lost_at"]), "back_s": at(o["back_at"])}
+                for o in self.nodes.outages()]
+
     def status_change(self, node: str, node_id: str, previous: str, current: str) -> None:
+        self.record_outages()
         event = {"t": round(time.monotonic() - self.started, 4), "node": node, "id": node_id,
                  "from": previous, "to": current}
         self.events.append(event)
@@ -141,6 +166,7 @@ class RunReport:
             (steps / "current_plan.json").write_text(json.dumps(reply.to_dict()))
 
     def finish(self, summary: Mapping[str, Any]) -> None:
+        self.record_outages()
         if self._log is not None:
             self._log.close()
         if self.out is None:
@@ -228,6 +254,7 @@ def run_tree(args: argparse.Namespace) -> int:
         tree = load_tree(str(tree_path), registry, context={"plugins": plugins}, inputs=inputs,
                          status_listener=report.status_change)
         report.tree = tree
+        report.nodes = plugins.nodes
         monitors = _start_monitors(tree, args)
         privileged = plugins.privileged_kinds
         if privileged:
@@ -261,6 +288,7 @@ def run_tree(args: argparse.Namespace) -> int:
             "done": tree.blackboard.get("done", None),
             "privileged_plugins": privileged,
             "failures": [f"{node}: {reason}" for node, reason in tree.failures],
+            "outages": report.outages(),  # plugin nodes that went away (and came back) during the run
             "plugins": dict(names),
         }
         report.finish(summary)

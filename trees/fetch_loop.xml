@@ -9,6 +9,9 @@
     grasp_attempts  tries per planned grasp before replanning from a fresh observation
   Blackboard outputs: done (true when the planner reported that nothing is left), grasps,
     and the last observation, scene, target_ids, plan and grasp_result.
+  A perception or planner node that goes away (killed, frozen, cut off) fails its call; the
+  call is made once more when the node is back (RetryAfterReconnect waits up to the run's
+  node wait), and a planner that came back is first told again that the task began.
 -->
 <root BTCPP_format="4">
 
@@ -16,7 +19,7 @@
     <Sequence>
       <Script code="grasps := 0; done := false"/>
       <ResetRobot seed="{seed}"/>
-      <BeginTask/>
+      <BeginTask epoch="{planner_epoch}"/>
       <!-- KeepRunningUntilFailure ends the loop with FAILURE both when the planner reported
            done and when a step failed; the Fallback tells the two apart by `done`. -->
       <Fallback>
@@ -40,12 +43,23 @@
       <RetryUntilSuccessful num_attempts="3">
         <Sequence>
           <Observe observation="{observation}"/>
-          <Perceive observation="{observation}" scene="{scene}"/>
+          <RetryAfterReconnect kind="perception">
+            <Perceive observation="{observation}" scene="{scene}"/>
+          </RetryAfterReconnect>
           <UpdateTargets scene="{scene}" targets="{targets}" memory="{target_memory}" removed="{removed}"
                          target_ids="{target_ids}"/>
         </Sequence>
       </RetryUntilSuccessful>
-      <Plan scene="{scene}" targets="{target_ids}" plan="{plan}"/>
+      <RetryAfterReconnect kind="planner">
+        <Sequence>
+          <!-- a planner restarted since the task began has forgotten the task's looks -->
+          <Fallback>
+            <NodeUnchanged kind="planner" epoch="{planner_epoch}"/>
+            <BeginTask epoch="{planner_epoch}"/>
+          </Fallback>
+          <Plan scene="{scene}" targets="{target_ids}" plan="{plan}"/>
+        </Sequence>
+      </RetryAfterReconnect>
       <Fallback>
         <Sequence>
           <PlanIsDone plan="{plan}"/>

@@ -6,8 +6,10 @@ the link to the node. How fast that last case is noticed:
 * a process that dies on a live host (crash, SIGKILL) has its TCP sockets closed by the kernel, so
   the peer sees the link drop at once and the token goes within milliseconds (measured in
   tests/test_bus_liveliness.py);
-* a host or network that vanishes silently is only noticed when the link lease expires
-  (``transport/link/tx/lease``, zenoh's default 10 s; see ``open_session(lease_ms=...)``).
+* a host or network that vanishes silently, or a process that hangs (SIGSTOP), is only noticed
+  when the link lease expires (``transport/link/tx/lease``, zenoh's default 10 s; see
+  ``open_session(lease_ms=...)``). The lease that counts is the one the silent side announced:
+  a node served with ``--lease 1`` is given up 1 s after it froze, whatever its callers' lease.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ __all__ = ["LivelinessWatcher", "declare_alive"]
 _log = logging.getLogger(__name__)
 
 LossListener = Callable[[str], None]
+ChangeListener = Callable[[str, bool], None]
 
 
 def declare_alive(
@@ -67,8 +70,10 @@ class LivelinessWatcher:
         self._changed = threading.Condition()
         self._alive: set[str] = set()
         self._losses: dict[str, int] = {}
+        self._comebacks: dict[str, int] = {}
         self._lost_at: dict[str, float] = {}
         self._listeners: dict[str, dict[int, LossListener]] = {}
+        self._change_listeners: dict[str, dict[int, ChangeListener]] = {}
         self._next_listener = 0
         self._subscriber = session.liveliness().declare_subscriber(key_expr, self._on_sample, history=True)
 
@@ -78,7 +83,10 @@ class LivelinessWatcher:
         key = str(sample.key_expr)
         alive = sample.kind == zenoh.SampleKind.PUT
         with self._changed:
+            changed = (key in self._alive) != alive
             if alive:
+                if changed and key in self._losses:
+                    self._comebacks[key] = self._comebacks.get(key, 0) + 1
                 self._alive.add(key)
                 listeners: list[LossListener] = []
             else:
@@ -86,6 +94,7 @@ class LivelinessWatcher:
                 self._losses[key] = self._losses.get(key, 0) + 1
                 self._lost_at[key] = time.monotonic()
                 listeners = list(self._listeners.get(key, {}).values())
+            changes = list(self._change_listeners.get(key, {}).values()) if changed else []
             self._changed.notify_all()
         callback = self._on_alive if alive else self._on_lost
         for listener in ([callback] if callback else []) + listeners:
@@ -93,6 +102,11 @@ class LivelinessWatcher:
                 listener(key)
             except Exception:  # a faulty listener must not stop the others or zenoh's thread
                 _log.exception("liveliness listener failed for %s", key)
+        for change in changes:
+            try:
+                change(key, alive)
+            except Exception:
+                _log.exception("liveliness change listener failed for %s", key)
 
     # -- queries ----------------------------------------------------------------------------------
 
@@ -109,6 +123,11 @@ class LivelinessWatcher:
         """How many times the token ``key`` has gone since the watcher started."""
         with self._changed:
             return self._losses.get(key, 0)
+
+    def comeback_count(self, key: str) -> int:
+        """How many times the token ``key`` came back after it had gone."""
+        with self._changed:
+            return self._comebacks.get(key, 0)
 
     def lost_at(self, key: str) -> float | None:
         """``time.monotonic()`` of the last loss of ``key`` (None if never lost)."""
@@ -154,6 +173,20 @@ class LivelinessWatcher:
                     per_key.pop(handle, None)
                     if not per_key:
                         del self._listeners[key]
+
+        return remove
+
+    def add_change_listener(self, key: str, listener: ChangeListener) -> Callable[[], None]:
+        """Call ``listener(key, alive)`` whenever the token ``key`` comes or goes (changes only);
+        returns a function that removes it."""
+        with self._changed:
+            handle = self._next_listener
+            self._next_listener += 1
+            self._change_listeners.setdefault(key, {})[handle] = listener
+
+        def remove() -> None:
+            with self._changed:
+                self._change_listeners.get(key, {}).pop(handle, None)
 
         return remove
 

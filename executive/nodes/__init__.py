@@ -1,12 +1,13 @@
-"""Built-in action and condition nodes of the executive's task trees."""
+"""Built-in action, condition and decorator nodes of the executive's task trees."""
 
 from .plugin_actions import PLUGIN_ACTIONS, BeginTask, ExecuteGrasp, Observe, Perceive, Plan, PluginAction, ResetRobot
+from .recovery import RECOVERY_NODES, NodeUnchanged, RetryAfterReconnect
 from .task_nodes import TASK_NODES, CheckTargetCount, GraspBudgetLeft, GraspNotAbandoned, PlanIsDone, UpdateTargets, match_targets, parse_target_spec
 
-EXECUTIVE_NODES = PLUGIN_ACTIONS + TASK_NODES
+EXECUTIVE_NODES = PLUGIN_ACTIONS + TASK_NODES + RECOVERY_NODES
 
 __all__ = [
     "EXECUTIVE_NODES", "PluginAction", "ResetRobot", "Observe", "Perceive", "BeginTask", "Plan", "ExecuteGrasp",
     "UpdateTargets", "PlanIsDone", "CheckTargetCount", "GraspBudgetLeft", "GraspNotAbandoned", "match_targets",
-    "parse_target_spec",
+    "parse_target_spec", "RetryAfterReconnect", "NodeUnchanged",
 ]

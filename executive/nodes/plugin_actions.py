@@ -124,12 +124,27 @@ class BeginTask(PluginAction):
     """Tell the planner that a new task starts, so that it forgets earlier tasks' observations.
 
     A planner that tracks its belief over the looks of a task (paper eq. 5) needs the boundary;
-    the others ignore it.
+    the others ignore it.  Writes to ``epoch`` how many times the planner's node had come back
+    from an outage when it was told (``NodeUnchanged`` compares: a planner restarted since then
+    has forgotten the task, and is told again).
     """
 
     KIND, VERB = "planner", "begin_task"
     description = "planner.begin_task()"
-    ports = [_timeout_port(30.0), ERROR_PORT]
+    ports = [
+        OutputPort("epoch", int, default="{planner_epoch}", description="the planner node's epoch it told"),
+        _timeout_port(30.0),
+        ERROR_PORT,
+    ]
+
+    def on_start(self) -> Status:
+        nodes = getattr(self.context.get("plugins"), "nodes", None)
+        self._epoch = 0 if nodes is None else nodes.epoch(self.KIND)
+        return super().on_start()
+
+    def on_reply(self, value: Any) -> Status:
+        self.set_output("epoch", self._epoch)
+        return super().on_reply(value)
 
 
 class Plan(PluginAction):

@@ -52,6 +52,11 @@ class NetnsPair:
             raise
         return self
 
+    def set_link(self, up: bool) -> None:
+        """Cut (``up=False``) or restore the veth link between the two namespaces: namespace
+        ``a``'s end goes down, so nothing passes either way and no TCP reset is sent."""
+        self._ip("-n", self.a, "link", "set", self._veth[0], "up" if up else "down")
+
     def command(self, ns: str, argv: list[str]) -> list[str]:
         """``argv`` run inside namespace ``ns``."""
         return ["ip", "netns", "exec", ns, *argv]

@@ -13,7 +13,7 @@ import numpy as np
 
 from examples.leaf_first_planner import LeafFirstPlanner
 from executive.messages import GraspAction, GraspResult, Observation, Plan, SceneGraph, SceneSpec
-from executive.plugins import PeerCalls, PerceptionPlugin, RobotPlugin
+from executive.plugins import PeerCalls, PerceptionPlugin, PluginError, RobotPlugin
 
 # plate 0 carries bowl 1 (stable) which holds spoon 2 (stable); apple 3 stands alone;
 # knife 4 lies across plate 0 and apple 3 (weak on both).
@@ -130,5 +130,24 @@ class SlowPlanner(LeafFirstPlanner):
         self.delay_s = float(delay_s)
 
     def plan(self, scene: SceneGraph, targets: Sequence[int]) -> Plan:
+        time.sleep(self.delay_s)
+        return super().plan(scene, targets)
+
+
+class TaskPlanner(LeafFirstPlanner):
+    """Plans only within a task: ``plan`` before ``begin_task`` is refused, as a planner that lost
+    its task's looks must be told again (tests of a restarted planner); ``delay_s`` of wall time
+    per plan, so that a test can kill it mid-request."""
+
+    def __init__(self, delay_s: float = 0.0):
+        self.delay_s = float(delay_s)
+        self.begun = False
+
+    def begin_task(self) -> None:
+        self.begun = True
+
+    def plan(self, scene: SceneGraph, targets: Sequence[int]) -> Plan:
+        if not self.begun:
+            raise PluginError("no task begun: call begin_task first")
         time.sleep(self.delay_s)
         return super().plan(scene, targets)
