@@ -16,7 +16,8 @@
   nothing outside the process can reach it).  Only with ``--remote`` is a network session opened,
   on the endpoints the user gives; an embedded plugin joins it only when a remote plugin calls it
   (:attr:`Plugin.PEER_KINDS`) or ``--expose`` asks, and every call is routed to the session
-  where its kind lives.
+  where its kind lives.  Its :class:`~.outages.NodeMonitor` records the plugin nodes' outages
+  for the tree's recovery nodes and the report.
 * :func:`serve_forever` is ``executive serve``.
 """
 
@@ -96,11 +97,6 @@ class PluginHost:
             self._node.serve(verb.name, self._handler(verb), with_caller=True,
                              max_request_bytes=self.limits.max_request_bytes)
         self._node.announce()
-
-    @property
-    def services(self):
-        """The node's services by verb (their counters, for monitoring and tests)."""
-        return self._node.services
 
     def _handler(self, verb):
         method = getattr(self.plugin, verb.name)

@@ -155,3 +155,23 @@ def test_a_second_process_is_refused_mid_run_and_the_run_succeeds(tmp_path):
                 process.terminate()
         server_log = server.communicate(timeout=20)[1]
     assert server_log.count("refused") == 3 and "reset from session" in server_log
+
+
+def test_a_malformed_caller_attachment_is_a_bad_request(robot_bus):
+    _, host, endpoint, namespace = robot_bus
+    from tests.test_bus_protocol_doc import decode_frame, encode_frame
+
+    session = open_session(connect=[endpoint], listen=[])
+    try:
+        key = f"tabletop/{namespace}/robot/TableRobot/observe"
+        deadline = time.monotonic() + 20
+        while True:
+            replies = list(session.get(key, payload=encode_frame({}), attachment=b"not json", timeout=10.0))
+            if replies or time.monotonic() > deadline:
+                break
+            time.sleep(0.1)  # the link is not up yet
+        error = decode_frame(replies[0].err.payload.to_bytes())["error"]
+        assert error["type"] == "BadRequest" and "attachment is not UTF-8 JSON" in error["message"]
+        assert host.claim.owner is None
+    finally:
+        session.close()

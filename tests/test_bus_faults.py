@@ -4,13 +4,16 @@
   tree's RetryAfterReconnect waits for the node, BeginTask is sent again to the new process (the
   TaskPlanner double refuses to plan without it) and the run succeeds; its log records the outage.
 * SIGSTOP of a served robot mid-grasp: nothing closes the link, so only the lease can tell; the
-  grasp fails within 2x the lease, and the run ends within 1 s after that.
+  grasp fails within 2x the lease, and the run ends within 1 s after that. A frozen planner's Plan
+  fails as fast; the run then waits --node-wait for it to come back, and ends.
 * a cut veth link between two network namespaces mid-plan: the Plan fails within 2x the lease;
   once the link is back, zenoh reconnects, the planner is told the task again and the run succeeds.
 
 Measured on a loaded 2-core machine (lease 1 s): a frozen robot's grasp failed 1.0 s after the
-SIGSTOP and the run exited 0.3 s later; a killed planner's Plan failed within 10 ms and the run
-planned again 0.8 s after the restarted planner's node was up.
+SIGSTOP and the run exited 0.3-0.75 s later (it had waited 10 s for zenoh's session close before);
+a killed planner's Plan failed 10-60 ms after the kill, and the run planned again 0.7 s after the
+restarted planner printed that it serves; a cut link failed the Plan after 0.9 s, and the run
+planned again 1.8 s after the link came back (zenoh's reconnect backoff).
 """
 
 from __future__ import annotations
@@ -167,6 +170,36 @@ def test_a_frozen_robot_fails_the_grasp_within_twice_the_lease_and_the_run_ends_
             run.stop()
         robot.process.send_signal(signal.SIGCONT)
         robot.stop()
+
+
+def test_a_frozen_planner_fails_the_plan_within_twice_the_lease_and_the_run_ends_after_the_node_wait():
+    endpoint = free_loopback_endpoint()
+    planner = serve(TASK_PLANNER, endpoint, "-o", "delay_s=1.0")
+    node_wait_s = 3.0
+    run = None
+    try:
+        run = Lines([*EXECUTIVE, "run", "trees/multiple_targets.xml", "--targets", "bowl,apple", *EMBEDDED,
+                     "--planner", TASK_PLANNER, "--remote", "planner", "--connect", endpoint, "--namespace", "t",
+                     "--lease", str(LEASE_S), "--node-wait", str(node_wait_s)])
+        run.wait_for("Perceive SUCCESS")
+        time.sleep(0.3)  # the first Plan is under way
+        planner.process.send_signal(signal.SIGSTOP)
+        frozen = time.monotonic()
+        failed = run.wait_for("Plan FAILURE", timeout_s=4 * LEASE_S)
+        code, stdout = run.finish(timeout_s=30)
+        ended = time.monotonic()
+        print(f"Plan failed {failed - frozen:.2f} s after SIGSTOP; the run waited for the planner and ended "
+              f"{ended - failed:.2f} s after that (--node-wait {node_wait_s:g})")
+        assert failed - frozen < 2 * LEASE_S
+        assert node_wait_s <= ended - failed < node_wait_s + 1.5
+        summary = json.loads(stdout.strip().splitlines()[-1])
+        assert code == 1 and summary["outages"][0]["back_s"] is None
+        assert summary["failures"][-1] == "RetryAfterReconnect: the planner node did not come back within 3 s"
+    finally:
+        if run is not None:
+            run.stop()
+        planner.process.send_signal(signal.SIGCONT)
+        planner.stop()
 
 
 @pytest.fixture()

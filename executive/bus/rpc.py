@@ -42,7 +42,7 @@ from zenoh.handlers import Callback
 from .codec import CodecError, decode, encode
 from .keys import InvalidKeyError, alive_pattern, parse_service_key
 from .liveliness import LivelinessWatcher
-from .service import DEFAULT_MAX_REQUEST_BYTES, Handler, Service, caller_attachment, error_tree
+from .service import DEFAULT_MAX_REQUEST_BYTES, Service, caller_attachment, error_tree
 
 __all__ = [
     "CallError",
