@@ -1,9 +1,12 @@
 """Plugins as bus nodes: serving their verbs, and calling them from trees and other plugins.
 
 * :class:`PluginHost` serves one plugin: a zenoh queryable per verb of its kind
-  (``<prefix>/<namespace>/<kind>/<plugin>/<verb>``) and its liveliness token.  Calls into one
-  plugin are serialised: simulators and models are not thread-safe, and a robot does one thing
-  at a time anyway.
+  (``<prefix>/<namespace>/<kind>/<plugin>/<verb>``) and its liveliness token.  Several callers
+  are served at once (:mod:`.bus.service`), but calls into a plugin that is not
+  :attr:`~.plugins.Plugin.REENTRANT` take turns: simulators and models are not thread-safe, and a
+  robot does one thing at a time anyway.  A robot obeys only the run that reset it
+  (:mod:`.bus.claim`); the limits and the claim are checked before the plugin's turn, so a
+  refusal never waits for a motion.
 * :class:`PluginCalls` is the calling side for one run: it knows which plugin serves each kind
   and turns ``call_async("planner", "plan", scene, targets)`` into a bus request whose reply is
   decoded back into messages.  Tree action nodes use it, and so do plugins that need a peer
@@ -13,13 +16,15 @@
   nothing outside the process can reach it).  Only with ``--remote`` is a network session opened,
   on the endpoints the user gives; an embedded plugin joins it only when a remote plugin calls it
   (:attr:`Plugin.PEER_KINDS`) or ``--expose`` asks, and every call is routed to the session
-  where its kind lives.
+  where its kind lives.  Its :class:`~.outages.NodeMonitor` records the plugin nodes' outages
+  for the tree's recovery nodes and the report.
 * :func:`serve_forever` is ``executive serve``.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import signal
 import sys
 import threading
@@ -30,15 +35,18 @@ from typing import Any, Iterable, Mapping
 
 import zenoh
 
+from .bus.claim import Claim
 from .bus.keys import DEFAULT_NAMESPACE, DEFAULT_PREFIX, alive_key, service_key
 from .bus.node import NodeServer
 from .bus.rpc import DEFAULT_MAX_REQUEST_BYTES, CallResult, Client, PendingCall
 from .bus.session import bus_options_from_args, network_config, open_private_session, open_session_from_args
 from .messages import MessageError
+from .outages import NodeMonitor
 from .plugins import (DEFAULT_PLUGINS, KINDS, VERBS, PeerCalls, Plugin, PluginError, load_plugin, plugin_class,
                       plugin_node_name, with_robot_capabilities)
 
 NODE_WAIT_S = 30.0
+SESSION_CLOSE_WAIT_S = 0.3
 
 
 @dataclass(frozen=True)
@@ -80,18 +88,24 @@ class PluginHost:
         self.kind = plugin.KIND
         self.name = plugin.NAME or type(plugin).__name__
         self.limits = limits or RequestLimits()
-        self._lock = threading.Lock()
+        # one lock for every verb of a plugin that is not reentrant; none for one that is
+        self._lock = contextlib.nullcontext() if plugin.REENTRANT else threading.Lock()
+        self.claim = (Claim(session, f"{self.kind} {self.name}", plugin.CLAIM_VERB, plugin.CLAIMED_VERBS)
+                      if plugin.CLAIM_VERB else None)
         self._node = NodeServer(session, self.kind, self.name, namespace, prefix)
         for verb in VERBS[self.kind].values():
-            self._node.serve(verb.name, self._handler(verb), max_request_bytes=self.limits.max_request_bytes)
+            self._node.serve(verb.name, self._handler(verb), with_caller=True,
+                             max_request_bytes=self.limits.max_request_bytes)
         self._node.announce()
 
     def _handler(self, verb):
         method = getattr(self.plugin, verb.name)
 
-        def handle(request: Any) -> Any:
+        def handle(request: Any, caller: str | None) -> Any:
             self.limits.check(request)  # before anything is built from it
             args = verb.decode_request(request)  # a MessageError becomes a structured error reply
+            if self.claim is not None:
+                self.claim.admit(verb.name, caller)  # ForeignRun for another run's robot call
             with self._lock:
                 result = method(*args)
             return verb.encode_reply(result)
@@ -124,7 +138,9 @@ class PendingPluginCall:
         if result is None:
             return None
         if not result.ok:
-            return Outcome(ok=False, error=f"{result.kind.value}: {result.message}", kind=result.kind.value)
+            # a remote error names its type (ForeignRun, MessageError, ...) before the message
+            what = f"{result.remote_type}: {result.message}" if result.remote_type else result.message
+            return Outcome(ok=False, error=f"{result.kind.value}: {what}", kind=result.kind.value)
         try:
             return Outcome(ok=True, value=self._verb.decode_reply(result.value))
         except ValueError as exc:
@@ -226,8 +242,12 @@ class PluginSet:
     """
 
     def __init__(self, calls: PluginCalls, hosts: list[PluginHost], sessions: list[zenoh.Session],
-                 plugins: list[Plugin], public_kinds: Iterable[str] = (), networked: bool = False):
+                 plugins: list[Plugin], public_kinds: Iterable[str] = (), networked: bool = False,
+                 nodes: NodeMonitor | None = None, node_wait_s: float = NODE_WAIT_S):
         self.calls = calls
+        # the plugin nodes' outages since the run began (the recovery nodes and the report read it)
+        self.nodes = nodes
+        self.node_wait_s = node_wait_s  # how long a recovery node waits for a node to come back
         self._hosts = hosts
         self._sessions = sessions
         self._plugins = plugins
@@ -237,6 +257,8 @@ class PluginSet:
         # how long close() waits for a request a plugin is still handling (an interrupted run
         # does not wait for the robot's motion to end)
         self.close_timeout_s = 10.0
+        # how long close() waits for the zenoh sessions to close (see _close_sessions)
+        self.session_close_wait_s = SESSION_CLOSE_WAIT_S
 
     @classmethod
     def start(cls, names: Mapping[str, str], remote: Iterable[str] = (),
@@ -299,10 +321,11 @@ class PluginSet:
                 where = ", ".join(f"{k} '{calls.names[k]}'" for k in missing)
                 raise PluginError(f"no bus node for {where} after {node_wait_s:.0f} s "
                                   f"(is `executive serve` running with the same --namespace and endpoints?)")
+            nodes = NodeMonitor(calls, wanted)
         except BaseException:
             cls(calls, hosts, sessions, plugins).close()  # type: ignore[arg-type]
             raise
-        return cls(calls, hosts, sessions, plugins, public, network_session is not None)
+        return cls(calls, hosts, sessions, plugins, public, network_session is not None, nodes, node_wait_s)
 
     @property
     def privileged_kinds(self) -> list[str]:
@@ -321,6 +344,8 @@ class PluginSet:
         return self.calls.call(kind, verb, *args, timeout_s=timeout_s)
 
     def close(self) -> None:
+        if self.nodes is not None:
+            self.nodes.close()
         for host in self._hosts:
             host.close(self.close_timeout_s)
         if self.calls is not None:
@@ -328,17 +353,40 @@ class PluginSet:
                 client.close()
         for plugin in self._plugins:
             plugin.close()
-        for session in reversed(self._sessions):
-            try:
-                session.close()
-            except zenoh.ZError as exc:  # a close that times out under load must not hide the run's result
-                print(f"warning: zenoh session close: {exc}", file=sys.stderr)
+        _close_sessions(self._sessions, self.session_close_wait_s)
 
     def __enter__(self) -> "PluginSet":
         return self
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def _close_one(session: zenoh.Session) -> None:
+    try:
+        session.close()
+    except zenoh.ZError as exc:  # a close that times out under load must not hide the run's result
+        print(f"warning: zenoh session close: {exc}", file=sys.stderr)
+
+
+def _close_sessions(sessions: list[zenoh.Session], wait_s: float) -> None:
+    """Close the sessions, each on its own thread, waiting at most ``wait_s`` for them all.
+
+    A session whose peer froze can take zenoh's open timeout (10 s) to close: its connector is
+    in a handshake the frozen process will never answer (the kernel still accepts the TCP
+    connection). The run's work is done by then, and a process that exits closes its sockets,
+    so the run does not wait for it.
+    """
+    threads = [threading.Thread(target=_close_one, args=(s,), name="zenoh session close", daemon=True)
+               for s in sessions]
+    for thread in threads:
+        thread.start()
+    deadline = time.monotonic() + wait_s
+    for thread in threads:
+        thread.join(max(0.0, deadline - time.monotonic()))
+    if any(thread.is_alive() for thread in threads):
+        print(f"note: a zenoh session is still closing after {wait_s:g} s (a peer does not answer); "
+              f"not waiting for it", file=sys.stderr)
 
 
 def serve_forever(kind: str, name: str, options: Mapping[str, Any], args: argparse.Namespace,
