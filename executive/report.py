@@ -19,7 +19,7 @@ from typing import Any
 
 from .tree.builtins import CONTROLS, DECORATORS
 
-__all__ = ["REPORT_FILE", "build_report", "srt_svg", "timeline_svg"]
+__all__ = ["REPORT_FILE", "build_report", "embedded_image", "srt_svg", "timeline_svg"]
 
 REPORT_FILE = "index.html"
 # controls, decorators and subtrees: the timeline shows the leaves, where the work happens
@@ -129,7 +129,8 @@ def timeline_svg(events: list[dict], width: int = 900) -> str:
     return "".join(parts)
 
 
-def _image(path: Path) -> str:
+def embedded_image(path: Path) -> str:
+    """An ``<img>`` holding the PNG at ``path`` itself, so the page needs no other file."""
     data = base64.b64encode(path.read_bytes()).decode("ascii")
     return f'<img src="data:image/png;base64,{data}" alt="{html.escape(path.name)}">'
 
@@ -206,7 +207,7 @@ def build_report(out: str | Path) -> Path:
         done = grasps.get(k, [])
         cells = [f"<div><h3>step {k}</h3>" + srt_svg(scene, set(plan.get("targets", [])), first)
                  + "<p>remaining chain:</p>" + _chain(plan) + "".join(_result(r) for _, r in done) + "</div>"]
-        cells += ["<div>" + _image(pictures[n]) + "</div>" for n, _ in done if n in pictures]
+        cells += ["<div>" + embedded_image(pictures[n]) + "</div>" for n, _ in done if n in pictures]
         body.append(f'<section class="step">{"".join(cells)}</section>')
     if not plans:
         body.append('<p class="empty">no step was planned</p>')

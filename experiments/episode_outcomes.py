@@ -9,12 +9,14 @@ the scenes both completed; the table's files, plot and web page (:func:`write_ta
 
 from __future__ import annotations
 
+import html
 import json
 import re
 from pathlib import Path
 
 import numpy as np
 
+from executive.report import embedded_image
 from plugins.perception.noise import NONE, true_pair_classes
 
 from .noise_calibration import match_detections
@@ -206,9 +208,6 @@ def plot_table(path: Path, table: dict, planners, perception: str = "oracle") ->
 
 def write_index(out: Path, markdown: list[str], episodes: list[dict]) -> None:
     """``OUT/index.html``: the table, its plot, and every episode with a link to its own page."""
-    import base64
-    import html
-
     rows = []
     for e in episodes:
         name = f"scene{e['seed']:02d}_{e['task']}_{e['planner']}"
@@ -217,8 +216,7 @@ def write_index(out: Path, markdown: list[str], episodes: list[dict]) -> None:
         verdict = "success" if e["success"] else f"FAILED ({failure_class(e)})"
         rows.append(f"<tr><td>{link}</td><td>{verdict}</td><td>{e['grasps']}</td><td>{e['sim_s']}</td></tr>")
     plot = out / "table3.png"
-    image = (f'<img src="data:image/png;base64,{base64.b64encode(plot.read_bytes()).decode()}" alt="table3">'
-             if plot.is_file() else "")
+    image = embedded_image(plot) if plot.is_file() else ""
     text = "\n".join(markdown)
     page = ("<!DOCTYPE html><html><head><meta charset=\"utf-8\"><title>Table III</title><style>"
             "body{font-family:sans-serif;margin:1.5em}td,th{border:1px solid #ccc;padding:2px 8px}"
