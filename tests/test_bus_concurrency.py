@@ -2,9 +2,8 @@
 slow one is in progress, keeps each caller's requests in order, bounds its worker pool and each
 caller's queue, and a plugin that is not reentrant still sees one call at a time.
 
-Measured on a loaded 2-core machine: a small request sent 0.3 s into another caller's 3 s request
-was answered after 2.7 s when a service had one worker thread; now in a few milliseconds. The
-bound asserted here is 0.75 s, a quarter of the slow request.
+The bound asserted here is 0.75 s, a quarter of the slow request; the measured figures are in
+docs/results.md ("Bus: concurrency and faults").
 """
 
 from __future__ import annotations

@@ -9,11 +9,7 @@
 * a cut veth link between two network namespaces mid-plan: the Plan fails within 2x the lease;
   once the link is back, zenoh reconnects, the planner is told the task again and the run succeeds.
 
-Measured on a loaded 2-core machine (lease 1 s): a frozen robot's grasp failed 1.0 s after the
-SIGSTOP and the run exited 0.3-0.75 s later (it had waited 10 s for zenoh's session close before);
-a killed planner's Plan failed 10-60 ms after the kill, and the run planned again 0.7 s after the
-restarted planner printed that it serves; a cut link failed the Plan after 0.9 s, and the run
-planned again 1.8 s after the link came back (zenoh's reconnect backoff).
+The figures these runs gave are in docs/results.md ("Bus: concurrency and faults").
 """
 
 from __future__ import annotations
