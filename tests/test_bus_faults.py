@@ -47,8 +47,11 @@ class Lines:
 
     def _read(self) -> None:
         assert self.process.stderr is not None
-        for line in self.process.stderr:
-            self._lines.put((time.monotonic(), line))
+        try:
+            for line in self.process.stderr:
+                self._lines.put((time.monotonic(), line))
+        except ValueError:  # finish() closed the pipe: communicate() read the rest
+            pass
         self._lines.put((time.monotonic(), None))
 
     def wait_for(self, text: str, timeout_s: float = 60.0) -> float:

@@ -20,10 +20,11 @@ Every query carries the calling session's id as its attachment (``{"caller": "<z
 :func:`.service.caller_attachment`): a service keeps one queue per caller, and a robot host accepts
 its run's calls only (docs/protocol.md, Runs).
 
-Threads: the zenoh callback threads only enqueue queries or store replies. Handlers run on a small
-pool of worker threads per :class:`Service` (:mod:`.service`: a seconds-long robot motion never
-stalls zenoh, one caller's requests are handled in order, and one caller's slow request does not
-hold up another's); replies are decoded on the caller's thread.
+Threads: the zenoh callbacks only file queries or record replies, on zenoh's own threads (no
+Python thread per reply). Handlers run on a small pool of worker threads per :class:`Service`
+(:mod:`.service`: a seconds-long robot motion never stalls zenoh, one caller's requests are
+handled in order, and one caller's slow request does not hold up another's); replies are decoded
+on the caller's thread, and a blocking :meth:`Client.call` waits in zenoh's reply channel.
 """
 
 from __future__ import annotations
@@ -267,6 +268,7 @@ class Client:
         self._lock = threading.Lock()
         self._queriers: dict[str, Any] = {}
         self._watchers: dict[str, LivelinessWatcher] = {}
+        self._alive_keys: dict[str, str | None] = {}
 
     def watcher_for(self, alive_key: str) -> LivelinessWatcher:
         """The (shared, lazily created) watcher that covers ``alive_key``'s namespace."""
@@ -286,14 +288,33 @@ class Client:
         status = querier.matching_status
         return bool(getattr(status, "matching", status))
 
+    def _alive_key_of(self, key: str, alive_key: str | None) -> str | None:
+        if alive_key != _AUTO:
+            return alive_key
+        try:  # parsed once per key: validating a key's parts costs more than the rest of a call
+            return self._alive_keys[key]
+        except KeyError:
+            pass
+        try:
+            derived = parse_service_key(key).alive_key
+        except InvalidKeyError:
+            derived = None
+        with self._lock:
+            if len(self._alive_keys) < 4096:
+                self._alive_keys[key] = derived
+        return derived
+
+    def _get(self, key: str, payload: bytes, timeout_s: float, token: zenoh.CancellationToken, handler: Any = None):
+        kwargs = {} if handler is None else {"handler": handler}
+        return self._session.get(
+            key, payload=payload, attachment=self._attachment, timeout=timeout_s,
+            # NONE: hand over the reply as soon as it arrives instead of consolidating at the end.
+            consolidation=zenoh.ConsolidationMode.NONE, cancellation_token=token, **kwargs)
+
     def call_async(self, key: str, request: Any, timeout_s: float = 10.0, alive_key: str | None = _AUTO) -> PendingCall:
         """Send ``request`` to ``key``; returns at once. Encoding errors raise CodecError here."""
         payload = encode(request)
-        if alive_key == _AUTO:
-            try:
-                alive_key = parse_service_key(key).alive_key
-            except InvalidKeyError:
-                alive_key = None
+        alive_key = self._alive_key_of(key, alive_key)
         pending = PendingCall(key, timeout_s, alive_key)
         if alive_key is not None:
             watcher = self.watcher_for(alive_key)
@@ -304,23 +325,40 @@ class Client:
         token = zenoh.CancellationToken()
         pending._cancel_token = token
         pending._release.append(token.cancel)  # frees zenoh's query state once we have a result
-        self._session.get(
-            key,
-            Callback(pending._on_reply, pending._on_done),
-            payload=payload,
-            attachment=self._attachment,
-            timeout=timeout_s,
-            # NONE: hand over the reply as soon as it arrives instead of consolidating at the end.
-            consolidation=zenoh.ConsolidationMode.NONE,
-            cancellation_token=token,
-        )
+        # indirect=False: the callbacks only record what happened, so they run on the zenoh thread
+        # itself (the default hands every reply to a new Python thread: about 0.15 ms a call).
+        self._get(key, payload, timeout_s, token, Callback(pending._on_reply, pending._on_done, indirect=False))
         return pending
 
     def call(self, key: str, request: Any, timeout_s: float = 10.0, alive_key: str | None = _AUTO) -> Any:
-        """Blocking call: the reply value, or raise :class:`RemoteError` / :class:`CallError`."""
-        result = self.call_async(key, request, timeout_s, alive_key).wait()
-        assert result is not None
-        return result.unwrap()
+        """Blocking call: the reply value, or raise :class:`RemoteError` / :class:`CallError`.
+
+        The caller's thread blocks in zenoh's reply channel (no Python callback, no thread hand-off
+        on the way back); a loss of the serving node cancels the query, which ends the wait."""
+        payload = encode(request)
+        alive_key = self._alive_key_of(key, alive_key)
+        pending = PendingCall(key, timeout_s, alive_key)
+        if not self._has_server(key):
+            pending._settle("no_server")
+            return pending.poll().unwrap()
+        token = zenoh.CancellationToken()
+
+        def lost(node: str) -> None:
+            pending._on_node_lost(node)
+            token.cancel()
+
+        release = self.watcher_for(alive_key).add_loss_listener(alive_key, lost) if alive_key is not None else None
+        try:
+            replies = self._get(key, payload, timeout_s, token)
+            try:
+                pending._on_reply(replies.recv())
+            except zenoh.ZError:  # the channel closed with no reply: timeout, node gone or cancelled
+                pending._on_done()
+        finally:
+            if release is not None:
+                release()
+            token.cancel()
+        return pending.poll().unwrap()
 
     def close(self) -> None:
         with self._lock:

@@ -1,8 +1,7 @@
 """The serving side of request/reply (docs/protocol.md, Calls): one queryable per service key.
 
-Threads: the zenoh callback only enqueues a query. A dispatcher thread reads who sent it (the
-caller's session id in the query attachment, :func:`caller_of`) and files it in that caller's
-queue; a pool of at most ``workers`` threads (started as needed) takes the callers in turn, one
+Threads: the zenoh callback reads who sent a query (the caller's session id in the query
+attachment, :func:`caller_of`) and files it in that caller's queue, on the zenoh thread itself; a pool of at most ``workers`` threads (started as needed) takes the callers in turn, one
 query of one caller at a time. So one caller's requests are handled in order, and a caller whose
 request takes seconds (a large scene, a robot motion) does not hold up another caller's small one:
 no head-of-line blocking between callers. Per caller at most ``max_queued_per_caller`` queries
@@ -16,13 +15,13 @@ from __future__ import annotations
 import collections
 import json
 import logging
-import queue
 import threading
 import traceback
 from collections.abc import Callable
 from typing import Any
 
 import zenoh
+from zenoh.handlers import Callback
 
 from .codec import CodecError, decode, encode
 
@@ -32,7 +31,6 @@ _log = logging.getLogger(__name__)
 
 Handler = Callable[..., Any]
 
-_STOP = object()
 DEFAULT_MAX_REQUEST_BYTES = 64 * 1024 * 1024  # a 640x480 RGB-D observation is 1.5 MB
 DEFAULT_WORKERS = 4  # requests of different callers one service handles at once
 DEFAULT_MAX_QUEUED = 16  # requests of one caller that may wait; more are refused with Busy
@@ -95,7 +93,6 @@ class Service:
         self.max_request_bytes = int(max_request_bytes)
         self.workers = int(workers)
         self.max_queued_per_caller = int(max_queued_per_caller)
-        self._intake: queue.SimpleQueue[Any] = queue.SimpleQueue()
         self._closing = threading.Event()
         self._cond = threading.Condition()
         self._waiting: dict[str | None, collections.deque] = {}  # per caller, in arrival order
@@ -107,23 +104,19 @@ class Service:
         self.served = 0  # replies sent (ok or error); handy for monitoring and tests
         self.failed = 0  # of which error replies
         self.most_in_progress = 0  # the most requests handled at once so far
-        self._dispatcher = threading.Thread(target=self._dispatch, name=f"{self.name} dispatch", daemon=True)
-        self._dispatcher.start()
         # complete=True: this queryable answers for the whole key, so zenoh may route to it alone.
-        self._queryable = session.declare_queryable(key, self._intake.put, complete=True)
+        # indirect=False: the callback files the query on the zenoh thread itself (a few dict and deque
+        # operations, never the handler): no Python thread between zenoh and the workers.
+        self._queryable = session.declare_queryable(key, Callback(self._receive, indirect=False), complete=True)
 
-    # -- dispatch: who asked, and into that caller's queue ---------------------------------------
+    # -- intake: who asked, and into that caller's queue ---------------------------------------
 
-    def _dispatch(self) -> None:
-        while True:
-            query = self._intake.get()
-            if query is _STOP:
-                return
-            try:
-                self._file(query)
-            except Exception:  # never let one query kill the dispatcher
-                _log.exception("service %s failed to queue a query", self.key)
-                self._finish(query)
+    def _receive(self, query: zenoh.Query) -> None:
+        try:
+            self._file(query)
+        except Exception:  # never let one query break the queryable
+            _log.exception("service %s failed to queue a query", self.key)
+            self._finish(query)
 
     def _file(self, query: zenoh.Query) -> None:
         try:
@@ -238,7 +231,7 @@ class Service:
     def backlog(self) -> int:
         """Queries received and not yet picked up by a worker."""
         with self._cond:
-            return self._intake.qsize() + sum(len(q) for q in self._waiting.values())
+            return sum(len(q) for q in self._waiting.values())
 
     @property
     def in_progress(self) -> int:
@@ -259,8 +252,6 @@ class Service:
             self._queryable.undeclare()
         except Exception:  # session already closed
             pass
-        self._intake.put(_STOP)
-        self._dispatcher.join(timeout_s)
         with self._cond:
             queued = [q for waiting in self._waiting.values() for q in waiting]
             for waiting in self._waiting.values():
