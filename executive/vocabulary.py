@@ -3,6 +3,8 @@
 Defined once here, next to the messages that carry them; every package reads these names.
 
 - :data:`PLUGIN_KINDS`: the three plugin roles of a run, also the first word of bus keys.
+- :data:`NODE_KINDS`: every kind of bus node: the plugin roles and ``worker`` (a process that runs
+  whole jobs, e.g. episodes, handed out by a distributed evaluation).
 - :data:`CATEGORY_KINDS`: every tableware category any part of the project knows, with its kind
   (``plate-like``: flat supporters; ``container``: bowls and cups that hold things; ``cutlery``;
   ``fruit``; ``food``: other small rigid food).  A robot declares which of them it can simulate
@@ -13,9 +15,10 @@ from __future__ import annotations
 
 from types import MappingProxyType
 
-__all__ = ["PLUGIN_KINDS", "CATEGORY_KINDS", "OBJECT_KINDS", "PAPER_CATEGORIES", "categories_of_kind", "kind_of"]
+__all__ = ["PLUGIN_KINDS", "NODE_KINDS", "CATEGORY_KINDS", "OBJECT_KINDS", "PAPER_CATEGORIES", "categories_of_kind", "kind_of"]
 
 PLUGIN_KINDS = ("perception", "planner", "robot")
+NODE_KINDS = PLUGIN_KINDS + ("worker",)
 
 OBJECT_KINDS = ("plate-like", "container", "cutlery", "fruit", "food")
 

@@ -227,7 +227,7 @@ def write_index(out: Path, markdown: list[str], episodes: list[dict]) -> None:
 
 
 def write_table3(args, episodes, tasks, planners, wall: float, privileged=("oracle",), systems=None,
-                 peak_mb: float | None = None, merged_from=None) -> None:
+                 peak_mb: float | None = None, merged_from=None, fleet=None) -> None:
     """``table3.json``, ``table3.md``, ``table3.png`` and ``index.html`` under ``args.out`` from ``episodes``.
 
     ``args``: the run's settings (noise, scenes, seed, scene_seeds, shard, objects, scene_set,
@@ -267,6 +267,8 @@ def write_table3(args, episodes, tasks, planners, wall: float, privileged=("orac
               "wall_s_per_episode": round(wall / max(len(episodes), 1), 1), "peak_rss_mb": round(peak_mb, 1)}
     if merged_from:
         result["merged_from"] = list(merged_from)
+    if fleet:
+        result["fleet"] = fleet
     (args.out / "table3.json").write_text(json.dumps(result, indent=2))
     seeds = list(args.scene_seeds)
     if args.shard:

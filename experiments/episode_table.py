@@ -40,12 +40,14 @@ from typing import Any
 
 import numpy as np
 
+from executive.bus.session import add_bus_arguments
 from executive.plugins import Command, PerceptionPlugin, PlannerPlugin, RobotPlugin
 
 from .episode_outcomes import score_look, write_table3
 from .episode_shards import merge_runs, parse_shard, shard_seeds
 
-__all__ = ["EvalEpisodes", "EpisodeBus", "choose_targets", "ideal_grasps", "run_episode", "table3_scenes"]
+__all__ = ["EvalEpisodes", "EpisodeBus", "choose_targets", "evaluation_settings", "ideal_grasps", "open_evaluation",
+           "run_episode", "run_job", "table3_scenes"]
 
 TASK_TREES = {"ST": "single_target.xml", "MT": "multiple_targets.xml", "TC": "clear_table.xml"}
 TREES_DIR = Path(__file__).resolve().parents[1] / "trees"
@@ -302,6 +304,58 @@ class _EpisodeRobot:
         self.episode_objects = list(self._robot.env.present)
 
 
+def evaluation_settings(args: argparse.Namespace, systems: dict[str, tuple[str, str]]) -> dict[str, Any]:
+    """What every episode of a run shares, as JSON: the simulator, the systems and the guard. A
+    fleet worker builds its evaluation from this alone (:func:`open_evaluation`)."""
+    return {"objects": args.objects, "image_size": args.image_size, "scene_set": args.scene_set,
+            "systems": {name: list(pair) for name, pair in systems.items()}, "noise": args.noise,
+            "success_rates": str(args.success_rates), "max_grasps": args.max_grasps,
+            "step_reports": str((args.out / "episodes").resolve()) if args.step_reports else None}
+
+
+def open_evaluation(settings: dict[str, Any]) -> tuple[_EpisodeRobot, EpisodeBus]:
+    """The simulator and the systems' bus of ``settings``; raises (the simulator closed) when a
+    plugin cannot be loaded."""
+    from plugins.robots.sapien_ur5e.robot_plugin import SapienUR5eRobot
+
+    width, _, height = settings["image_size"].partition("x")
+    # the robot's own seed stays the default: a scene's camera noise is drawn from its seed alone,
+    # whichever run (--seed, --scenes, --shard, a fleet worker) it is part of
+    robot = _EpisodeRobot(SapienUR5eRobot(objects=settings["objects"], image_width=int(width), image_height=int(height),
+                                          scene_set=settings["scene_set"]))
+    systems = {name: tuple(pair) for name, pair in settings["systems"].items()}
+    try:
+        return robot, EpisodeBus(robot, systems, settings["noise"], settings["success_rates"])
+    except Exception:
+        robot._robot.close()
+        raise
+
+
+def by_name(settings: dict[str, Any]) -> bool:
+    """Whether the tree is told its targets by category name (a learned perception numbers objects its own way)."""
+    return any(perception != "oracle" for perception, _ in settings["systems"].values())
+
+
+def run_job(robot: _EpisodeRobot, bus: EpisodeBus, settings: dict[str, Any], seed: int, task: str, system: str,
+            truth, chosen: dict[str, Any]) -> dict:
+    """One episode of the run (scene ``seed``, ``task``, ``system``) with its ideal-robot grasps."""
+    ideal = ideal_grasps(bus.switch.planners[bus.systems[system][1]], truth, chosen[task])
+    report_dir = None
+    if settings["step_reports"]:
+        report_dir = Path(settings["step_reports"]) / f"scene{seed:02d}_{task}_{system}"
+        robot.set_report_dir(report_dir)
+    spec = target_names(truth, chosen[task]) if by_name(settings) else None
+    record = run_episode(bus, system, task, chosen[task], seed, settings["max_grasps"], spec=spec, report_dir=report_dir)
+    record["ideal_grasps"] = ideal
+    return record
+
+
+def progress_line(elapsed_s: float, record: dict, where: str = "") -> str:
+    return (f"[{elapsed_s:7.1f} s] scene {record['seed']} {record['task']} {record['planner']}: "
+            f"{'success' if record['success'] else 'FAILED'} grasps={record['grasps']} "
+            f"sim={record['sim_s']:.1f} s wall={record['wall_s']:.1f} s{where}")
+
+
 class EvalEpisodes(Command):
     help = "closed-loop episodes on the simulated UR5e for ST, MT, TC and each planner (paper Table III)"
 
@@ -334,6 +388,16 @@ class EvalEpisodes(Command):
                             help="run only shard K of N of the scenes (every N-th seed from the K-th), e.g. one "
                                  "process or machine each for K = 1..N; --merge joins their outputs into the table "
                                  "the unsplit run writes")
+        parser.add_argument("--workers", type=int, default=None, metavar="N",
+                            help="run the episodes on N worker processes started on this machine (`executive eval "
+                                 "worker`, joined over an owner-only Unix socket), each taking the next episode "
+                                 "when it is free; the table is the one a single process writes")
+        parser.add_argument("--fleet", action="store_true",
+                            help="also (or only, without --workers) use the workers that join over the bus "
+                                 "options (--listen, --zenoh-config) from other hosts: `executive eval worker "
+                                 "--connect ENDPOINT` there; a worker that dies loses only its episode, which "
+                                 "another runs again")
+        add_bus_arguments(parser)
         parser.add_argument("--merge", type=Path, nargs="+", default=None, metavar="DIR",
                             help="run nothing: join the outputs (episodes.json, table3.json) of runs with the same "
                                  "settings and disjoint scenes, e.g. the shards of one run, into one table under --out")
@@ -381,40 +445,28 @@ class EvalEpisodes(Command):
         if args.scene_set not in SCENE_SETS:
             print(f"error: unknown scene set {args.scene_set!r} (one of {', '.join(SCENE_SETS)})", file=sys.stderr)
             return 2
-        width, _, height = args.image_size.partition("x")
-        # the robot's own seed stays the default: a scene's camera noise is drawn from its seed alone,
-        # whichever run (--seed, --scenes, --shard) it is part of
-        robot = _EpisodeRobot(SapienUR5eRobot(objects=args.objects, image_width=int(width), image_height=int(height),
-                                              scene_set=args.scene_set))
         args.out.mkdir(parents=True, exist_ok=True)
-        episodes: list[dict] = []
-        started = time.monotonic()
         if args.success_rates is None:
             args.success_rates = SapienUR5eRobot.CAPABILITIES_FILE
+        settings = evaluation_settings(args, systems)
+        if args.workers is not None or args.fleet:
+            from .episode_fleet import run_on_fleet
+
+            return run_on_fleet(args, settings, tasks, planners)
+        started = time.monotonic()
+        episodes: list[dict] = []
         try:
-            bus = EpisodeBus(robot, systems, args.noise, args.success_rates)
+            robot, bus = open_evaluation(settings)
         except Exception as exc:  # an unknown plugin or bad weights: one line, nothing run
-            robot._robot.close()
             print(f"error: {exc}", file=sys.stderr)
             return 2
         try:
-            by_name = any(p != "oracle" for p, _ in systems.values())
-            for seed, truth, chosen in table3_scenes(robot, args.scene_seeds, by_name):
+            for seed, truth, chosen in table3_scenes(robot, args.scene_seeds, by_name(settings)):
                 for task in tasks:
                     for planner in planners:
-                        ideal = ideal_grasps(bus.switch.planners[systems[planner][1]], truth, chosen[task])
-                        report_dir = None
-                        if args.step_reports:
-                            report_dir = args.out / "episodes" / f"scene{seed:02d}_{task}_{planner}"
-                            robot.set_report_dir(report_dir)
-                        spec = target_names(truth, chosen[task]) if by_name else None
-                        record = run_episode(bus, planner, task, chosen[task], seed, args.max_grasps, spec=spec,
-                                             report_dir=report_dir)
-                        record["ideal_grasps"] = ideal
+                        record = run_job(robot, bus, settings, seed, task, planner, truth, chosen)
                         episodes.append(record)
-                        print(f"[{time.monotonic() - started:7.1f} s] scene {seed} {task} {planner}: "
-                              f"{'success' if record['success'] else 'FAILED'} grasps={record['grasps']} "
-                              f"sim={record['sim_s']:.1f} s wall={record['wall_s']:.1f} s", file=sys.stderr, flush=True)
+                        print(progress_line(time.monotonic() - started, record), file=sys.stderr, flush=True)
                         (args.out / "episodes.json").write_text(json.dumps(episodes, indent=2, default=str))
             write_table3(args, episodes, tasks, planners, time.monotonic() - started, bus.privileged, systems)
         finally:

@@ -15,11 +15,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ..vocabulary import PLUGIN_KINDS
+from ..vocabulary import NODE_KINDS
 
 DEFAULT_PREFIX = "tabletop"
 DEFAULT_NAMESPACE = "default"
-KINDS = PLUGIN_KINDS
+KINDS = NODE_KINDS
 ALIVE_CHUNK = "@alive"
 
 # Characters with a meaning in zenoh key expressions or selectors: '/' separates chunks, '*' and '$*'
