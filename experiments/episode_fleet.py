@@ -61,6 +61,7 @@ class EpisodeWorker:
         if settings != self.settings:
             self._open(settings)
         seed, task, system = int(job["seed"]), str(job["task"]), str(job["system"])
+        print(f"running scene {seed} {task} {system}", file=sys.stderr, flush=True)
         if seed not in self.scenes:
             found = list(table3_scenes(self.robot, [seed], by_name(self.settings)))
             self.scenes[seed] = found[0][1:] if found else None

@@ -1,0 +1,77 @@
+"""Table III on a fleet of workers (``eval episodes --workers N``): the same episodes as one process,
+and a worker killed mid-episode loses only that episode, which another worker runs again."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from experiments.episode_table import EvalEpisodes
+
+from tests.conftest import executive_env, run_command
+from tests.test_independent_episodes import RESULT_KEYS
+
+REPO = Path(__file__).resolve().parents[1]
+COMMON = ["--scenes", "2", "--tasks", "ST", "--planners", "traversal"]
+
+
+def _wait_for_line(path: Path, text: str, timeout_s: float) -> str:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if path.exists():
+            for line in path.read_text().splitlines():
+                if text in line:
+                    return line
+        time.sleep(0.1)
+    raise AssertionError(f"no {text!r} in {path} within {timeout_s} s")
+
+
+def test_a_fleet_gives_the_single_process_episodes_even_when_a_worker_is_killed_mid_episode(tmp_path):
+    assert run_command(EvalEpisodes, COMMON + ["--out", str(tmp_path / "alone")]) == 0
+    out = tmp_path / "fleet"
+    evaluator = subprocess.Popen([sys.executable, "-m", "executive.cli", "eval", "episodes", *COMMON, "--workers", "2",
+                                  "--out", str(out)], cwd=REPO, env=executive_env(), stdout=subprocess.PIPE,
+                                 stderr=subprocess.PIPE, text=True)
+    try:
+        log = out / "workers" / "worker1.log"
+        pid = int(_wait_for_line(log, "worker ready", 120).rsplit("pid ", 1)[1].rstrip(")"))
+        _wait_for_line(log, "running scene", 120)
+        time.sleep(1.0)  # inside the episode: its reset and first look take longer than this
+        os.kill(pid, signal.SIGKILL)
+        _, stderr = evaluator.communicate(timeout=300)
+    finally:
+        evaluator.kill()
+    assert evaluator.returncode == 0, stderr
+    assert "worker local1 lost" in stderr and "the episode goes to the next free worker" in stderr, stderr
+    table = json.loads((out / "table3.json").read_text())
+    assert table["fleet"]["episodes_run_again"] >= 1 and table["fleet"]["workers"] == ["local1", "local2"]
+    alone = json.loads((tmp_path / "alone" / "episodes.json").read_text())
+    fleet = json.loads((out / "episodes.json").read_text())
+    assert [(e["seed"], e["task"]) for e in fleet] == [(e["seed"], e["task"]) for e in alone] == [(0, "ST"), (1, "ST")]
+    for ours, theirs in zip(fleet, alone):
+        assert {k: ours[k] for k in RESULT_KEYS} == {k: theirs[k] for k in RESULT_KEYS}
+
+
+def test_a_fleet_with_no_worker_ends_in_one_line_after_the_node_wait(tmp_path, run_cli):
+    from executive.bus.session import free_loopback_endpoint
+
+    started = time.monotonic()
+    result = run_cli("eval", "episodes", *COMMON, "--fleet", "--listen", free_loopback_endpoint(), "--node-wait", "1",
+                     "--out", str(tmp_path / "none"))
+    assert result.returncode == 1, result.stderr
+    assert result.stderr.strip().splitlines()[-1].startswith("error: no worker on the bus for 1 s; 2 episodes not run")
+    assert time.monotonic() - started < 30
+
+
+def test_usage_errors_of_the_fleet_are_one_line(tmp_path, run_cli):
+    worker = run_cli("eval", "worker")
+    assert worker.returncode == 2 and worker.stderr.count("\n") == 1 and "needs an explicit bus endpoint" in worker.stderr
+    fleet = run_cli("eval", "episodes", *COMMON, "--fleet", "--out", str(tmp_path / "x"))
+    assert fleet.returncode == 2 and fleet.stderr.count("\n") == 1 and "needs an explicit bus endpoint" in fleet.stderr
+    none = run_cli("eval", "episodes", *COMMON, "--workers", "0", "--out", str(tmp_path / "y"))
+    assert none.returncode == 2 and none.stderr.strip() == "error: --workers must be at least 1"
