@@ -248,7 +248,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="addresses or names: the host of `executive run`, then the host of `executive serve` "
                         "(default 127.0.0.1,127.0.0.1, to try it on one machine)")
     p.add_argument("--serve", action="append", metavar="KIND[,KIND]", default=None,
-                   help="plugin kinds the plugins host serves (default planner); the executive host embeds the others")
+                   help="kinds the plugins host serves (default planner); the executive host embeds the others; "
+                        "`worker` for the workers of `executive eval episodes --fleet`")
     p.add_argument("--privileged-perception", action="store_true",
                    help="let the perception call robot/ground_truth across the hosts (the oracle perception needs it)")
     p.add_argument("--port", type=int, default=7447, help="TLS port the plugins host listens on (default 7447)")

@@ -32,7 +32,7 @@ from pathlib import Path
 from typing import Iterable, Sequence
 
 from .plugins import VERBS
-from .vocabulary import PLUGIN_KINDS
+from .vocabulary import NODE_KINDS, PLUGIN_KINDS
 from .bus.keys import DEFAULT_PREFIX, InvalidKeyError, validate_part
 
 __all__ = ["KeysError", "HostSpec", "calls_between", "host_config", "parse_hosts", "write_keys"]
@@ -48,6 +48,10 @@ HOST_FILES = ("ca.pem", "cert.pem", "key.pem", "credentials.txt", "zenoh.json5")
 
 class KeysError(ValueError):
     """Bad input to ``executive keys`` (one line that names the flag)."""
+
+
+# a fleet worker (``executive eval worker``) runs whole episodes for the evaluator on the executive host
+WORKER_VERBS = ("run",)
 
 
 @dataclass(frozen=True)
@@ -82,10 +86,10 @@ def parse_hosts(text: str, serve: Iterable[str]) -> tuple[HostSpec, HostSpec]:
     if len(parts) != 2:
         raise KeysError(f"--hosts: give two hosts, the executive's and the plugins' (got {len(parts)}: {text!r})")
     serve = list(serve)
-    unknown = [kind for kind in serve if kind not in PLUGIN_KINDS]
+    unknown = [kind for kind in serve if kind not in NODE_KINDS]
     if unknown or not serve:
         raise KeysError(f"--serve: {', '.join(unknown) or 'nothing given'}: "
-                        f"give plugin kinds, comma-separated ({', '.join(PLUGIN_KINDS)})")
+                        f"give node kinds, comma-separated ({', '.join(NODE_KINDS)})")
     executive_address, plugins_address = (check_host(part) for part in parts)
     embedded = {kind for kind in PLUGIN_KINDS if kind not in serve}
     return (HostSpec(EXECUTIVE, executive_address, frozenset({EXECUTIVE, *embedded})),
@@ -96,8 +100,8 @@ def calls_between(caller: HostSpec, callee: HostSpec, privileged_perception: boo
     """The (kind, verb) services ``caller``'s processes may call on ``callee``."""
     calls: list[tuple[str, str]] = []
     if EXECUTIVE in caller.roles:
-        calls += [(kind, verb) for kind in PLUGIN_KINDS if kind in callee.roles
-                  for verb in VERBS[kind] if (kind, verb) != GROUND_TRUTH]
+        calls += [(kind, verb) for kind in NODE_KINDS if kind in callee.roles
+                  for verb in (WORKER_VERBS if kind == "worker" else VERBS[kind]) if (kind, verb) != GROUND_TRUTH]
     if privileged_perception and "perception" in caller.roles and "robot" in callee.roles:
         calls.append(GROUND_TRUTH)
     return calls

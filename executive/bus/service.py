@@ -116,14 +116,13 @@ class Service:
             self._file(query)
         except Exception:  # never let one query break the queryable
             _log.exception("service %s failed to queue a query", self.key)
-            self._finish(query)
+            self._refuse(query, "InternalError", "the service could not queue the request")
 
     def _file(self, query: zenoh.Query) -> None:
         try:
             caller = caller_of(query)
         except AttachmentError as exc:
-            self._reply_error(query, "BadRequest", str(exc))
-            self._finish(query)
+            self._refuse(query, "BadRequest", str(exc))
             return
         refusal = None
         with self._cond:
@@ -145,8 +144,16 @@ class Service:
                         worker.start()
                     self._cond.notify()
         if refusal is not None:
-            self._reply_error(query, *refusal)
+            self._refuse(query, *refusal)
+
+    def _refuse(self, query: zenoh.Query, error_type: str, message: str) -> None:
+        """Answer a refused query from a thread of its own: this runs in a zenoh callback, where
+        no zenoh call may be made (a reply from there can deadlock the session)."""
+        def answer() -> None:
+            self._reply_error(query, error_type, message)
             self._finish(query)
+
+        threading.Thread(target=answer, name=f"{self.name} refusal", daemon=True).start()
 
     # -- workers ------------------------------------------------------------------------------------
 
