@@ -8,7 +8,10 @@ uint16 depth, ~1.5 MB each way, encoded + sent + decoded in both directions). Go
 p50 <= 1 ms small, <= 5 ms observation. Beside each figure it prints the baseline of the same
 run: a bare zenoh ``session.get`` to a queryable that echoes the raw payload from its callback
 (no codec, no worker thread, no liveliness), so the ratio is what our layer adds to zenoh-python
-on this machine. Prints the figures; asserts nothing.
+on this machine. A second baseline reads each payload into Python at both ends (``to_bytes`` and
+a reply built from those bytes, as any Python handler must: zenoh-python's ``ZBytes`` takes only
+``bytes`` and has no buffer protocol), the floor for a Python RPC layer. Prints the figures;
+asserts nothing.
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ from executive.bus.codec import encode
 
 NAMESPACE = "bench"
 RAW_KEY = "tabletop/bench/raw/echo"
+READ_KEY = "tabletop/bench/raw/read"
 
 
 def serve(endpoint: str) -> None:
@@ -32,9 +36,11 @@ def serve(endpoint: str) -> None:
     node = NodeServer(session, "robot", "bench", NAMESPACE)
     node.serve("echo", lambda request: request)
     raw = session.declare_queryable(RAW_KEY, lambda query: query.reply(query.key_expr, query.payload))
+    read = session.declare_queryable(READ_KEY, lambda query: query.reply(query.key_expr, query.payload.to_bytes()))
     node.announce()
     sys.stdin.read()  # until the benchmark closes our stdin
     raw.undeclare()
+    read.undeclare()
     node.close()
     session.close()
 
@@ -55,13 +61,15 @@ def measure(client: Client, key: str, request: object, count: int, warmup: int) 
     return samples
 
 
-def measure_raw(session, payload: bytes, count: int, warmup: int) -> list[float]:
+def measure_raw(session, payload: bytes, count: int, warmup: int, key: str = RAW_KEY, read: bool = False) -> list[float]:
     for _ in range(warmup):
-        list(session.get(RAW_KEY, payload=payload, timeout=10))
+        list(session.get(key, payload=payload, timeout=10))
     samples = []
     for _ in range(count):
         started = time.perf_counter()
-        replies = list(session.get(RAW_KEY, payload=payload, timeout=10))
+        replies = list(session.get(key, payload=payload, timeout=10))
+        if read:
+            replies[0].ok.payload.to_bytes()
         samples.append(time.perf_counter() - started)
         assert replies and replies[0].ok is not None
     return samples
@@ -98,9 +106,12 @@ def main() -> int:
                                               (f"observation {size_mb:.2f} MB", observation, args.observation, 20)):
             ours = measure(client, key, request, count, warmup)
             bare = measure_raw(session, encode(request), count, warmup)
+            floor = measure_raw(session, encode(request), count, warmup, READ_KEY, read=True)
             ratio = np.percentile(ours, 50) / np.percentile(bare, 50)
             print(f"{label} {percentiles(ours)}")
             print(f"  bare zenoh get    {percentiles(bare)}   ours / bare p50 = {ratio:.2f}x")
+            print(f"  payloads read     {percentiles(floor)}   ours / that p50 = "
+                  f"{np.percentile(ours, 50) / np.percentile(floor, 50):.2f}x")
     finally:
         client.close()
         assert child.stdin is not None

@@ -182,6 +182,27 @@ def paired_saving(episodes: list[dict], tasks, ours: str, baseline: str) -> dict
     return out
 
 
+SPREAD_PARTS = 3  # disjoint scene subsets a large run's spread is shown over
+SPREAD_MIN_SCENES = 8  # per subset; smaller runs show no spread
+
+
+def subset_spread(episodes: list[dict], seeds, tasks, planners, ours: str, base: str) -> dict:
+    """The table over :data:`SPREAD_PARTS` disjoint runs of consecutive scenes (e.g. 48 -> 3 x 16):
+    per task and system the successes and mean simulated time of each part, and the time ``ours``
+    saves against ``base`` in each. Empty when a part would hold fewer than SPREAD_MIN_SCENES scenes."""
+    seeds = sorted(seeds)
+    size = len(seeds) // SPREAD_PARTS
+    if size < SPREAD_MIN_SCENES:
+        return {}
+    parts = [seeds[k * size:(k + 1) * size] for k in range(SPREAD_PARTS)]
+    tables = [summarise([e for e in episodes if e["seed"] in set(part)], tasks, planners) for part in parts]
+    cells = {task: {planner: {"successes": [t.get(task, {}).get(planner, {}).get("successes") for t in tables],
+                              "mean_sim_s": [t.get(task, {}).get(planner, {}).get("mean_sim_s") for t in tables]}
+                    for planner in planners} for task in tasks}
+    return {"scenes": [[part[0], part[-1]] for part in parts], "per_part": size, "cells": cells,
+            "time_saving_percent": [time_saving(t, ours, base) for t in tables], "against": base}
+
+
 def plot_table(path: Path, table: dict, planners, perception: str = "oracle") -> None:
     import matplotlib
 
@@ -267,6 +288,9 @@ def write_table3(args, episodes, tasks, planners, wall: float, privileged=("orac
               "wall_s_per_episode": round(wall / max(len(episodes), 1), 1), "peak_rss_mb": round(peak_mb, 1)}
     if merged_from:
         result["merged_from"] = list(merged_from)
+    spread = subset_spread(episodes, args.scene_seeds, tasks, planners, ours, base) if baselines else {}
+    if spread:
+        result["subsets"] = spread
     if fleet:
         result["fleet"] = fleet
     (args.out / "table3.json").write_text(json.dumps(result, indent=2))
@@ -308,6 +332,18 @@ def write_table3(args, episodes, tasks, planners, wall: float, privileged=("orac
         cells = [f"{k} {v['percent']} ({v['scenes']} scenes)" for k, v in paired.items() if k != "mean"]
         lines += ["", "On the scenes both completed (%): " + ", ".join(cells)
                   + (f", mean {paired['mean']}" if "mean" in paired else "")]
+    if spread:
+        names = [f"scenes {a}-{b}" for a, b in spread["scenes"]]
+        lines += ["", f"## Spread over {SPREAD_PARTS} disjoint runs of {spread['per_part']} scenes", "",
+                  "| task | planner | " + " | ".join(f"success, {n}" for n in names) + " | "
+                  + " | ".join(f"sim s, {n}" for n in names) + " |", "|---|---|" + "---|" * (2 * len(names))]
+        for task, by_planner in spread["cells"].items():
+            for planner, cell in by_planner.items():
+                lines.append(f"| {task} | {planner} | " + " | ".join(f"{v}/{spread['per_part']}" for v in cell["successes"])
+                             + " | " + " | ".join(str(v) for v in cell["mean_sim_s"]) + " |")
+        lines += ["", f"Time saved by {ours} vs {spread['against']} (%), per run: "
+                  + "; ".join(f"{n}: " + ", ".join(f"{k} {v}" for k, v in saving.items())
+                              for n, saving in zip(names, spread["time_saving_percent"]))]
     lines += ["", "## Failure causes (failed episodes)", "", "| system | " + " | ".join(FAILURE_CLASSES) + " |",
               "|---|" + "---|" * len(FAILURE_CLASSES)]
     lines += [f"| {s} | " + " | ".join(str(causes[s][c]) for c in FAILURE_CLASSES) + " |" for s in planners]

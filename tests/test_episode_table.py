@@ -111,3 +111,23 @@ def test_an_unknown_plugin_in_a_system_is_refused_before_the_simulator_starts(ru
     result = run_cli("eval", "episodes", "--systems", "yolo+traversal", "--out", str(tmp_path), timeout=60)
     assert result.returncode == 2
     assert result.stderr.startswith("error: unknown perception 'yolo' (perception: ") and result.stderr.count("\n") == 1
+
+
+def test_a_large_run_shows_its_spread_over_three_disjoint_runs_of_scenes():
+    from experiments.episode_outcomes import subset_spread
+
+    def episode(seed, planner):
+        # ours ("b") is 2 s faster on scenes 0-15, 1 s on 16-31, level on 32-47; one failure in 16-31
+        sim = 20.0 - (planner == "b") * (2 - seed // 16)
+        return {"seed": seed, "task": "ST", "planner": planner, "success": not (planner == "a" and seed == 20),
+                "grasps": 2, "sim_s": sim, "wall_s": 1.0, "ideal_grasps": 2, "placements_by_id": {},
+                "target_ids": [], "non_targets_in_target_area": 0}
+
+    episodes = [episode(seed, planner) for seed in range(48) for planner in ("a", "b")]
+    spread = subset_spread(episodes, range(48), ["ST"], ["a", "b"], "b", "a")
+    assert spread["scenes"] == [[0, 15], [16, 31], [32, 47]] and spread["per_part"] == 16
+    assert spread["cells"]["ST"]["a"]["successes"] == [16, 15, 16]
+    assert spread["cells"]["ST"]["b"]["mean_sim_s"] == [18.0, 19.0, 20.0]
+    assert [s["ST"] for s in spread["time_saving_percent"]] == [10.0, 5.0, 0.0]
+    # 12 scenes split three ways is too few to read a spread from
+    assert subset_spread([e for e in episodes if e["seed"] < 12], range(12), ["ST"], ["a", "b"], "b", "a") == {}
