@@ -75,3 +75,25 @@ def test_usage_errors_of_the_fleet_are_one_line(tmp_path, run_cli):
     assert fleet.returncode == 2 and fleet.stderr.count("\n") == 1 and "needs an explicit bus endpoint" in fleet.stderr
     none = run_cli("eval", "episodes", *COMMON, "--workers", "0", "--out", str(tmp_path / "y"))
     assert none.returncode == 2 and none.stderr.strip() == "error: --workers must be at least 1"
+
+
+def test_a_worker_on_another_host_serves_the_evaluator_through_the_keys_tls_and_acl(tmp_path, run_cli):
+    """`executive keys --serve worker` on loopback: the worker listens on TLS only, the evaluator
+    connects with its own certificate and password, and the ACL lets it call worker/*/run."""
+    keys = tmp_path / "keys"
+    assert run_cli("keys", "--out", str(keys), "--serve", "worker", "--port", "17491").returncode == 0
+    worker = subprocess.Popen([sys.executable, "-m", "executive.cli", "eval", "worker", "--zenoh-config",
+                               str(keys / "plugins" / "zenoh.json5"), "--name", "remote1"], cwd=REPO, env=executive_env(),
+                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        assert "worker ready" in worker.stderr.readline()
+        result = run_cli("eval", "episodes", "--scenes", "1", "--tasks", "ST", "--planners", "traversal", "--fleet",
+                         "--zenoh-config", str(keys / "executive" / "zenoh.json5"), "--node-wait", "30",
+                         "--out", str(tmp_path / "out"), timeout=300)
+    finally:
+        worker.send_signal(signal.SIGTERM)
+        worker.wait(20)
+    assert result.returncode == 0, result.stderr
+    assert "(remote1)" in result.stderr
+    table = json.loads((tmp_path / "out" / "table3.json").read_text())
+    assert table["fleet"]["workers"] == ["remote1"] and table["episodes"] == 1
