@@ -25,7 +25,7 @@ from plugins.planners.hsrn_pomdp import HsrnPomdpPlanner
 from plugins.planners.traversal import TraversalPlanner
 from plugins.robots.sapien_ur5e import CAPABILITIES_FILE as UR5E_CAPABILITIES
 from experiments.episode_outcomes import percent_saved
-from experiments.episode_table import ideal_grasps, table3_scenes
+from experiments.episode_run import ideal_grasps, table3_scenes
 from plugins.robots.sapien_ur5e.robot_plugin import SapienUR5eRobot
 from plugins.robots.sapien_ur5e.world.scene_sampler import SCENE_SETS
 

@@ -2,7 +2,7 @@
 
 A worker (``executive eval worker``) is a bus node of kind ``worker`` with one verb, ``run``: it
 runs one episode (a scene seed, a task, a system) exactly as the single-process evaluation does
-(:func:`.episode_table.run_job` on its own simulator, perception and planner, all on the worker's
+(:func:`.episode_run.run_job` on its own simulator, perception and planner, all on the worker's
 private bus) and replies with the episode's record. The evaluator holds the queue of episodes and
 drives every live worker from a thread of its own: a worker takes the next episode when it is free,
 so a fast one takes more (work stealing). A worker whose liveliness token goes mid-episode loses
@@ -37,7 +37,7 @@ from executive.bus.session import BusConfigError, add_bus_arguments, build_confi
 from executive.plugins import Command
 
 from .episode_outcomes import write_table3
-from .episode_table import by_name, open_evaluation, progress_line, run_job, table3_scenes
+from .episode_run import by_name, open_evaluation, progress_line, run_job, table3_scenes
 
 __all__ = ["EpisodeWorker", "EvalWorker", "Fleet", "run_on_fleet"]
 

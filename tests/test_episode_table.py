@@ -9,7 +9,8 @@ import pytest
 
 from executive.messages import Relation, SceneGraph, SceneObject
 from experiments.episode_outcomes import FAILURE_CLASSES, failure_class, score_look
-from experiments.episode_table import EvalEpisodes, choose_targets, parse_systems, target_names
+from experiments.episode_run import choose_targets, parse_systems, target_names
+from experiments.episode_table import EvalEpisodes
 
 TRUTH = SceneGraph(
     objects=(SceneObject(10, "plate", bbox=(0, 0, 100, 100)), SceneObject(11, "bowl", bbox=(20, 20, 80, 80)),

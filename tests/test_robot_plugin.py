@@ -294,7 +294,7 @@ def test_closed_loop_single_target_with_a_failed_first_grasp(robot):
     from executive.hosting import PluginSet
     from executive.runner import executive_registry
     from executive.tree import load_tree
-    from experiments.episode_table import TREES_DIR
+    from experiments.episode_run import TREES_DIR
 
     seed, target = None, None
     for candidate in range(20):
@@ -550,7 +550,7 @@ def test_child_alone_calibration_counts_held_grasps_and_supporters_lifted_along(
 def test_ideal_grasps_count_what_the_plans_alone_need():
     from executive.messages import Relation, SceneObject
     from executive.plugins import load_plugin
-    from experiments.episode_table import ideal_grasps
+    from experiments.episode_run import ideal_grasps
 
     # a plate, a bowl resting stably on it, an apple in the bowl
     truth = SceneGraph(objects=(SceneObject(0, "plate", 1.0, None), SceneObject(1, "bowl", 1.0, None),
