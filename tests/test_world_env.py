@@ -77,3 +77,36 @@ def test_views_give_rgb_depth_segmentation_and_cameras(env):
         assert 0 < ov.visible_fraction <= 1
     other = render_view(env, poses[1])
     assert not np.allclose(other.extrinsics, view.extrinsics)
+
+
+def test_our_brdf_table_changes_no_pixel_and_spares_the_renderer_its_own(env):
+    """The cameras read the BRDF table of brdf_lut.py instead of the one the renderer computes on
+    its first picture (seconds on the CPU): a camera left with the renderer's own table, at the same
+    pose, sees exactly the same frame."""
+    import sapien
+
+    from plugins.robots.sapien_ur5e.world.brdf_lut import compute_brdf_lut
+
+    env.reset(seed=3, options={"reconfigure": True})
+    ours = env.camera.camera._render_cameras[0]
+    reference = sapien.render.RenderCameraComponent(160, 120)
+    k = ours.get_intrinsic_matrix()
+    reference.set_perspective_parameters(ours.near, ours.far, k[0, 0], k[1, 1], k[0, 2], k[1, 2], 0.0)
+    holder = sapien.Entity()
+    holder.add_component(reference)
+    env.scene.sub_scenes[0].add_entity(holder)
+    reference.set_local_pose(ours.get_global_pose())
+    env.scene.update_render()
+    ours.take_picture()
+    reference.take_picture()
+    frame = ours.get_picture("Color")
+    assert frame[..., :3].std() > 10  # a real frame of the table, not a blank one
+    assert np.array_equal(frame, reference.get_picture("Color"))
+    assert np.array_equal(ours.get_picture("GbufferDepth"), reference.get_picture("GbufferDepth"))
+    holder.remove_from_scene()
+    # the table is the split-sum integral: a smooth surface seen head-on reflects all of F0, and
+    # at grazing angles all of the Fresnel term
+    table = compute_brdf_lut(32, 128)
+    assert table.shape == (32, 32, 2) and table.dtype == np.float32
+    assert table[-1, 0] == pytest.approx([1.0, 0.0], abs=0.02)
+    assert table[0, 0, 1] > 0.9 and np.all((table >= 0) & (table <= 1.0001))

@@ -46,6 +46,7 @@ from mani_skill.utils import sapien_utils
 from mani_skill.utils.registration import register_env
 from mani_skill.utils.structs.types import SceneConfig, SimConfig
 
+from .brdf_lut import give_cameras_the_lut
 from .scene_sampler import ScenePlan, SceneSamplerConfig, sample_scene
 from .actors import build_actor
 from .physics_labels import LabelConfig, SupportLabels, label_scene
@@ -124,6 +125,10 @@ class DiningTableEnv(BaseEnv):
 
     def _load_agent(self, options: dict):
         super()._load_agent(options, ROBOT_BASE_POSE)
+
+    def _setup_sensors(self, options: dict):
+        super()._setup_sensors(options)
+        give_cameras_the_lut(self)  # spares the renderer's own table: ~6 s on the CPU (brdf_lut.py)
 
     def _load_lighting(self, options: dict):
         self.scene.set_ambient_light([0.35, 0.35, 0.35])
