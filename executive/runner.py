@@ -93,6 +93,7 @@ class RunReport:
         self.grasps = 0
         self.grasp_seconds = 0.0  # simulated (or real) execution time the robot reported
         self._log = None
+        self._reset_shown = False
         if out is not None:
             steps = out / "steps"
             try:
@@ -135,6 +136,10 @@ class RunReport:
         self.events.append(event)
         if self.progress is not None and node_id in self.PROGRESS_IDS and current in ("SUCCESS", "FAILURE"):
             print(f"[{event['t']:8.2f} s] {node} {current}", file=self.progress, flush=True)
+        elif self.progress is not None and node_id == "ResetRobot" and current == "RUNNING" and not self._reset_shown:
+            # the first reset starts the robot (a simulator: its libraries, scene and renderer): seconds
+            self._reset_shown = True
+            print(f"[{event['t']:8.2f} s] {node} RUNNING: starting the robot", file=self.progress, flush=True)
         if self._log is not None:
             self._log.write(json.dumps(event) + "\n")
             self._log.flush()  # a crash must not lose the log

@@ -67,6 +67,8 @@ def test_oracle_runs_are_marked_privileged(run_cli):
     assert result.returncode == 0, result.stderr
     assert summary_of(result)["privileged_plugins"] == ["perception"]
     assert "privileged plugins (read the simulator's ground truth): perception" in result.stderr
+    # the start shows progress: the first reset says it starts the robot, once
+    assert result.stderr.count("ResetRobot RUNNING: starting the robot") == 1
 
 
 def test_failed_grasp_is_retried(run_cli):
