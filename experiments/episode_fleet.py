@@ -21,6 +21,7 @@ import argparse
 import json
 import os
 import resource
+import shutil
 import signal
 import subprocess
 import sys
@@ -127,7 +128,7 @@ class EvalWorker(Command):
             print(f"error: --name: {exc}", file=sys.stderr)
             session.close()
             return 2
-        node.serve("run", worker.run, workers=1)
+        service = node.serve("run", worker.run, workers=1)
         node.announce()
         print(f"worker ready: {node.alive_key} (pid {os.getpid()})", file=sys.stderr, flush=True)
         if args.until_stdin_closes:  # started by an evaluator: end with it, even if it was killed
@@ -136,7 +137,8 @@ class EvalWorker(Command):
             stop.wait()
         finally:
             node.close(timeout_s=2.0)
-            worker.close()
+            if not service.in_progress:  # else an episode still runs on the simulator: the exit ends both
+                worker.close()
             session.close()
         return 0
 
@@ -155,62 +157,97 @@ class Fleet:
 
     def run(self, jobs: list[dict[str, Any]], on_result) -> None:
         """Run every job; ``on_result(job, reply, worker)`` for each, on the worker's thread.
-        Raises RuntimeError when no worker is left for ``node_wait_s`` or an episode keeps failing."""
+
+        A worker whose call ends without a reply (its node lost, not reachable, or no reply within
+        the job's time) gives the job back and is not driven again until its token has gone and come
+        back (a restarted worker). A job that raises on a worker goes to another one; on
+        :data:`REMOTE_ERROR_TRIES` workers, it ends the run. Raises RuntimeError then, or when for
+        ``node_wait_s`` no worker was busy while jobs were left."""
         queue = deque(jobs)
         done = threading.Condition()
-        state = {"finished": 0, "error": None}
-        errors: dict[int, int] = {}
+        state: dict[str, Any] = {"finished": 0, "error": None, "last_problem": None}
+        failed_on: dict[int, set[str]] = {}  # job index -> workers it raised on
+        benched: dict[str, int] = {}  # worker -> its token's comeback count when it stopped answering
         driving: dict[str, threading.Thread] = {}
+
+        def next_job(worker: str) -> dict[str, Any] | None:
+            for job in queue:
+                if worker not in failed_on.get(job["index"], ()):
+                    queue.remove(job)
+                    return job
+            return None
+
+        def usable(worker: str) -> bool:
+            return worker not in benched or self.watcher.comeback_count(worker) > benched[worker]
 
         def drive(alive: str) -> None:
             plugin = alive.rsplit("/", 1)[1]
             key = service_key(WORKER_KIND, plugin, "run", self.namespace, self.prefix)
-            while True:
-                with done:
-                    if state["error"] or not queue:
-                        return
-                    job = queue.popleft()
-                result = self.client.call_async(key, job, timeout_s=JOB_TIMEOUT_S, alive_key=alive).wait()
-                with done:
-                    if result.ok:
-                        on_result(job, result.value, plugin)
-                        state["finished"] += 1
-                    elif result.kind in (ErrorKind.NODE_LOST, ErrorKind.NO_SERVER, ErrorKind.TIMEOUT):
-                        queue.appendleft(job)
-                        self.rerun += 1
-                        self.log(f"worker {plugin} lost ({result.kind}) during scene {job['seed']} {job['task']} "
-                                 f"{job['system']}: the episode goes to the next free worker")
-                        done.notify_all()
-                        return
-                    else:
-                        errors[job["index"]] = errors.get(job["index"], 0) + 1
-                        if errors[job["index"]] >= REMOTE_ERROR_TRIES:
-                            state["error"] = (f"scene {job['seed']} {job['task']} {job['system']} failed on "
-                                              f"{errors[job['index']]} workers: {result.message}")
-                        else:
+            job = None
+            try:
+                while True:
+                    with done:
+                        job = None if state["error"] else next_job(alive)
+                        if job is None:
+                            return
+                    result = self.client.call_async(key, job, timeout_s=JOB_TIMEOUT_S, alive_key=alive).wait()
+                    with done:
+                        if state["error"]:
+                            return
+                        if result.ok:
+                            on_result(job, result.value, plugin)
+                            state["finished"] += 1
+                            job = None
+                        elif result.kind in (ErrorKind.NODE_LOST, ErrorKind.NO_SERVER, ErrorKind.TIMEOUT):
                             queue.appendleft(job)
-                            self.log(f"worker {plugin}: scene {job['seed']} {job['task']} {job['system']} "
-                                     f"raised ({result.message}); trying it again")
+                            job = None
+                            self.rerun += 1
+                            benched[alive] = self.watcher.comeback_count(alive)
+                            state["last_problem"] = f"worker {plugin}: {result.kind}"
+                            where = queue[0]
+                            self.log(f"worker {plugin} lost ({result.kind}) during scene {where['seed']} {where['task']} "
+                                     f"{where['system']}: the episode goes to the next free worker")
+                            return
+                        else:
+                            tried = failed_on.setdefault(job["index"], set())
+                            tried.add(alive)
+                            state["last_problem"] = f"worker {plugin}: {result.message}"
+                            if len(tried) >= REMOTE_ERROR_TRIES:
+                                state["error"] = (f"scene {job['seed']} {job['task']} {job['system']} failed on "
+                                                  f"{len(tried)} workers: {result.message}")
+                            else:
+                                queue.appendleft(job)
+                                self.log(f"worker {plugin}: scene {job['seed']} {job['task']} {job['system']} "
+                                         f"raised ({result.message}); another worker tries it")
+                            job = None
+                        done.notify_all()
+            except Exception as exc:  # a bad reply or a failed write: the run ends, the episode is not lost
+                with done:
+                    if job is not None:
+                        queue.appendleft(job)
+                    state["error"] = state["error"] or f"worker {plugin}: {type(exc).__name__}: {exc}"
+            finally:
+                with done:
                     done.notify_all()
 
-        alone_since = time.monotonic()
+        idle_since = time.monotonic()
         try:
             with done:
                 while state["finished"] < len(jobs) and not state["error"]:
-                    alive = sorted(self.watcher.alive())
-                    for worker in alive:
+                    for worker in sorted(self.watcher.alive()):
                         thread = driving.get(worker)
-                        if (thread is None or not thread.is_alive()) and queue:
+                        if (thread is None or not thread.is_alive()) and usable(worker) and \
+                                any(worker not in failed_on.get(job["index"], ()) for job in queue):
                             self.workers_seen.add(worker)
                             driving[worker] = thread = threading.Thread(target=drive, args=(worker,), daemon=True,
                                                                         name=f"fleet {worker}")
                             thread.start()
-                    busy = any(t.is_alive() for t in driving.values())
-                    if busy:
-                        alone_since = time.monotonic()
-                    elif time.monotonic() - alone_since > self.node_wait_s:
-                        raise RuntimeError(f"no worker on the bus for {self.node_wait_s:g} s; "
-                                           f"{len(jobs) - state['finished']} episodes not run")
+                    if any(t.is_alive() for t in driving.values()):
+                        idle_since = time.monotonic()
+                    elif time.monotonic() - idle_since > self.node_wait_s:
+                        why = f" (last: {state['last_problem']})" if state["last_problem"] else ""
+                        raise RuntimeError(f"no worker on the bus could take an episode for {self.node_wait_s:g} s; "
+                                           f"{len(jobs) - state['finished']} episodes not run{why}")
                     done.wait(0.2)
                 if state["error"]:
                     raise RuntimeError(state["error"])
@@ -228,11 +265,10 @@ class LocalWorkers:
     """``count`` ``executive eval worker`` processes joined to the evaluator over a Unix socket in
     a fresh directory that only this user may enter; their logs go to ``log_dir``."""
 
-    def __init__(self, count: int, log_dir: Path, namespace: str, prefix: str, config_file: str | None = None) -> None:
+    def __init__(self, count: int, log_dir: Path, namespace: str, prefix: str) -> None:
         self.directory = tempfile.mkdtemp(prefix="executive-fleet-")  # mode 0700
         self.endpoint = f"unixsock-stream/{self.directory}/bus.sock"
         self.count, self.log_dir, self.namespace, self.prefix = count, log_dir, namespace, prefix
-        self.config_file = config_file
         self.processes: list[subprocess.Popen] = []
 
     def start(self) -> None:
@@ -242,8 +278,6 @@ class LocalWorkers:
             argv = [sys.executable, "-m", "executive.cli", "eval", "worker", "--connect", self.endpoint,
                     "--namespace", self.namespace, "--prefix", self.prefix, "--name", f"local{index}",
                     "--until-stdin-closes"]
-            if self.config_file:  # its authentication and access control; the socket is its only link
-                argv += ["--zenoh-config", self.config_file, "--listen", ""]
             self.processes.append(subprocess.Popen(argv, stdin=subprocess.PIPE, stdout=log, stderr=log))
             log.close()
 
@@ -256,9 +290,10 @@ class LocalWorkers:
                 process.wait(10)
             except subprocess.TimeoutExpired:
                 process.kill()
-        for leftover in Path(self.directory).glob("*"):
-            leftover.unlink(missing_ok=True)
-        os.rmdir(self.directory)
+                process.wait()
+            if process.stdin is not None:
+                process.stdin.close()
+        shutil.rmtree(self.directory, ignore_errors=True)
 
 
 def run_on_fleet(args: argparse.Namespace, settings: dict[str, Any], tasks: list[str], planners: list[str]) -> int:
@@ -272,8 +307,13 @@ def run_on_fleet(args: argparse.Namespace, settings: dict[str, Any], tasks: list
         print("note: --step-reports: each worker writes its episodes' reports on its own host, under "
               f"{settings['step_reports']}", file=sys.stderr)
     settings = dict(settings, success_rates_text=Path(settings["success_rates"]).read_text())
-    local = (LocalWorkers(args.workers, args.out / "workers", args.namespace, args.prefix, args.zenoh_config)
-             if args.workers else None)
+    if args.workers and args.zenoh_config:
+        # a config's TLS-only links and certificate-matched ACL would shut the local socket out
+        print("error: --workers starts local workers on a private socket and takes no --zenoh-config; for "
+              "workers under a config, start them with `executive eval worker --zenoh-config FILE` and use --fleet",
+              file=sys.stderr)
+        return 2
+    local = LocalWorkers(args.workers, args.out / "workers", args.namespace, args.prefix) if args.workers else None
     try:
         if args.fleet:
             config = network_config("--fleet", args.listen, args.connect, args.zenoh_config,
@@ -285,6 +325,8 @@ def run_on_fleet(args: argparse.Namespace, settings: dict[str, Any], tasks: list
             config = build_config(listen=[local.endpoint], connect=[], config_file=args.zenoh_config)
         session = zenoh.open(config)
     except (BusConfigError, zenoh.ZError) as exc:
+        if local:
+            local.stop()
         print(f"error: {exc}", file=sys.stderr)
         return 2
     jobs = [{"index": i, "seed": seed, "task": task, "system": system, "settings": settings}

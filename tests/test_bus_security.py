@@ -118,7 +118,7 @@ def test_keys_bad_input_is_one_line(run_cli, tmp_path):
         (["--out", str(tmp_path / "k"), "--hosts", "10.0.0.1,300.1.1.1"], "--hosts: '300.1.1.1' is not a host name"),
         (["--out", str(tmp_path / "k"), "--hosts", "10.0.0.1"], "--hosts: give two hosts, the executive's and the plugins' (got 1"),
         (["--out", str(tmp_path / "k"), "--hosts", "a,b,c"], "--hosts: give two hosts"),
-        (["--out", str(tmp_path / "k"), "--serve", "arm"], "--serve: arm: give plugin kinds"),
+        (["--out", str(tmp_path / "k"), "--serve", "arm"], "--serve: arm: give node kinds"),
         (["--out", str(tmp_path / "k"), "--port", "0"], "--port 0: not a TCP port"),
     ]
     for args, text in cases:

@@ -64,7 +64,7 @@ def test_a_fleet_with_no_worker_ends_in_one_line_after_the_node_wait(tmp_path, r
     result = run_cli("eval", "episodes", *COMMON, "--fleet", "--listen", free_loopback_endpoint(), "--node-wait", "1",
                      "--out", str(tmp_path / "none"))
     assert result.returncode == 1, result.stderr
-    assert result.stderr.strip().splitlines()[-1].startswith("error: no worker on the bus for 1 s; 2 episodes not run")
+    assert result.stderr.strip().splitlines()[-1].startswith("error: no worker on the bus could take an episode for 1 s; 2 episodes not run")
     assert time.monotonic() - started < 30
 
 
@@ -75,6 +75,10 @@ def test_usage_errors_of_the_fleet_are_one_line(tmp_path, run_cli):
     assert fleet.returncode == 2 and fleet.stderr.count("\n") == 1 and "needs an explicit bus endpoint" in fleet.stderr
     none = run_cli("eval", "episodes", *COMMON, "--workers", "0", "--out", str(tmp_path / "y"))
     assert none.returncode == 2 and none.stderr.strip() == "error: --workers must be at least 1"
+    configured = run_cli("eval", "episodes", *COMMON, "--workers", "2", "--zenoh-config", "keys.json5",
+                         "--out", str(tmp_path / "z"))
+    assert configured.returncode == 2 and configured.stderr.count("\n") == 1
+    assert "--workers starts local workers on a private socket and takes no --zenoh-config" in configured.stderr
 
 
 def test_a_worker_on_another_host_serves_the_evaluator_through_the_keys_tls_and_acl(tmp_path, run_cli):
@@ -97,3 +101,62 @@ def test_a_worker_on_another_host_serves_the_evaluator_through_the_keys_tls_and_
     assert "(remote1)" in result.stderr
     table = json.loads((tmp_path / "out" / "table3.json").read_text())
     assert table["fleet"]["workers"] == ["remote1"] and table["episodes"] == 1
+
+
+def _fake_fleet(handlers: dict, jobs: int, node_wait_s: float = 5.0):
+    """A Fleet over one private session with in-process fake workers: ``{name: handler(job)}``."""
+    from executive.bus import NodeServer, open_private_session
+    from experiments.episode_fleet import Fleet
+
+    session = open_private_session()
+    nodes = []
+    for name, handler in handlers.items():
+        node = NodeServer(session, "worker", name, "test")
+        node.serve("run", handler, workers=1)
+        node.announce()
+        nodes.append(node)
+    fleet = Fleet(session, "test", "tabletop", node_wait_s=node_wait_s, log=lambda line: None)
+    results: dict = {}
+    error = None
+    try:
+        fleet.run([{"index": i, "seed": i, "task": "ST", "system": "s"} for i in range(jobs)],
+                  lambda job, reply, worker: results.__setitem__(job["index"], (reply, worker)))
+    except RuntimeError as exc:
+        error = str(exc)
+    finally:
+        fleet.close()
+        for node in nodes:
+            node.close()
+        session.close()
+    return results, error
+
+
+def test_an_episode_that_raises_on_one_worker_is_run_by_another():
+    def flaky(job):
+        if job["index"] == 0:
+            raise ValueError("no weights here")
+        time.sleep(0.05)
+        return {"done": job["index"]}
+
+    def steady(job):
+        time.sleep(0.05)
+        return {"done": job["index"]}
+
+    results, error = _fake_fleet({"flaky": flaky, "steady": steady}, jobs=6)
+    assert error is None
+    assert sorted(results) == list(range(6)) and all(reply == {"done": i} for i, (reply, _) in results.items())
+    assert results[0][1] == "steady"
+
+
+def test_an_episode_no_worker_can_run_ends_the_run_with_the_reason():
+    def broken(job):
+        raise ValueError("no weights here")
+
+    started = time.monotonic()
+    results, error = _fake_fleet({"broken": broken}, jobs=2, node_wait_s=1.0)
+    assert results == {} and time.monotonic() - started < 15
+    assert error.startswith("no worker on the bus could take an episode for 1 s; 2 episodes not run")
+    assert "no weights here" in error
+    # on two workers the same episode raising twice ends the run at once, naming it
+    results, error = _fake_fleet({"a": broken, "b": broken}, jobs=1)
+    assert error.startswith("scene 0 ST s failed on 2 workers") and "no weights here" in error

@@ -6,11 +6,13 @@ import pytest
 
 from executive import plugins
 from executive.bus import keys
-from executive.vocabulary import CATEGORY_KINDS, OBJECT_KINDS, PAPER_CATEGORIES, PLUGIN_KINDS, categories_of_kind, kind_of
+from executive.vocabulary import (CATEGORY_KINDS, NODE_KINDS, OBJECT_KINDS, PAPER_CATEGORIES, PLUGIN_KINDS,
+                                  categories_of_kind, kind_of)
 
 
 def test_plugin_kinds_are_one_tuple():
-    assert plugins.KINDS is PLUGIN_KINDS and keys.KINDS is PLUGIN_KINDS
+    assert plugins.KINDS is PLUGIN_KINDS and keys.KINDS is NODE_KINDS
+    assert NODE_KINDS[:len(PLUGIN_KINDS)] == PLUGIN_KINDS and set(NODE_KINDS) - set(PLUGIN_KINDS) == {"worker"}
 
 
 def test_every_category_has_one_kind_and_the_paper_has_fifteen():

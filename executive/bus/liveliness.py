@@ -53,8 +53,9 @@ class LivelinessWatcher:
     are reported too (asynchronously: use :meth:`wait_for` rather than :meth:`is_alive` right after
     construction).
 
-    Callbacks (``on_lost``, ``on_alive`` and listeners from :meth:`add_loss_listener`) run on a
-    zenoh callback thread: they must be quick and must not call zenoh.
+    Callbacks (``on_lost``, ``on_alive`` and listeners from :meth:`add_loss_listener`) run on the
+    Python thread zenoh-python hands the subscriber's samples to: they must be quick, and may make
+    only zenoh calls that never wait on the network (cancelling a query: :meth:`.rpc.Client.call`).
     """
 
     def __init__(

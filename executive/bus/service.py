@@ -15,6 +15,7 @@ from __future__ import annotations
 import collections
 import json
 import logging
+import queue
 import threading
 import traceback
 from collections.abc import Callable
@@ -99,6 +100,7 @@ class Service:
         self._ready: collections.deque = collections.deque()  # callers with a waiting query and none in progress
         self._busy: set[str | None] = set()  # callers with a query in progress
         self._threads: list[threading.Thread] = []
+        self._refusals: queue.SimpleQueue | None = None  # refused queries, answered on one thread
         self._idle = 0
         self._stopping = False
         self.served = 0  # replies sent (ok or error); handy for monitoring and tests
@@ -112,18 +114,21 @@ class Service:
     # -- intake: who asked, and into that caller's queue ---------------------------------------
 
     def _receive(self, query: zenoh.Query) -> None:
+        filed = False
         try:
-            self._file(query)
+            filed = self._file(query)
         except Exception:  # never let one query break the queryable
             _log.exception("service %s failed to queue a query", self.key)
-            self._refuse(query, "InternalError", "the service could not queue the request")
+            if not filed:
+                self._refuse(query, "InternalError", "the service could not queue the request")
 
-    def _file(self, query: zenoh.Query) -> None:
+    def _file(self, query: zenoh.Query) -> bool:
+        """File ``query`` in its caller's queue (True) or refuse it (False)."""
         try:
             caller = caller_of(query)
         except AttachmentError as exc:
             self._refuse(query, "BadRequest", str(exc))
-            return
+            return False
         refusal = None
         with self._cond:
             if self._closing.is_set():
@@ -137,23 +142,32 @@ class Service:
                     waiting.append(query)
                     if caller not in self._busy and len(waiting) == 1:
                         self._ready.append(caller)
-                    if len(self._ready) > self._idle and len(self._threads) < self.workers:
-                        worker = threading.Thread(target=self._work, name=f"{self.name} #{len(self._threads)}",
-                                                  daemon=True)
-                        self._threads.append(worker)
-                        worker.start()
                     self._cond.notify()
-        if refusal is not None:
-            self._refuse(query, *refusal)
+                    if len(self._ready) > self._idle and len(self._threads) < self.workers:
+                        self._start_thread(self._work, f"#{len(self._threads)}")
+                    return True
+        self._refuse(query, *refusal)
+        return False
+
+    def _start_thread(self, target, label: str) -> None:
+        thread = threading.Thread(target=target, name=f"{self.name} {label}", daemon=True)
+        self._threads.append(thread)
+        thread.start()
 
     def _refuse(self, query: zenoh.Query, error_type: str, message: str) -> None:
-        """Answer a refused query from a thread of its own: this runs in a zenoh callback, where
-        no zenoh call may be made (a reply from there can deadlock the session)."""
-        def answer() -> None:
+        """Answer a refused query on the service's refusal thread: this runs in a zenoh callback,
+        where no zenoh call may be made (a reply from there can deadlock the session)."""
+        with self._cond:
+            if self._refusals is None:
+                self._refusals = queue.SimpleQueue()
+                threading.Thread(target=self._answer_refusals, name=f"{self.name} refusals", daemon=True).start()
+            self._refusals.put((query, error_type, message))
+
+    def _answer_refusals(self) -> None:
+        while True:
+            query, error_type, message = self._refusals.get()
             self._reply_error(query, error_type, message)
             self._finish(query)
-
-        threading.Thread(target=answer, name=f"{self.name} refusal", daemon=True).start()
 
     # -- workers ------------------------------------------------------------------------------------
 

@@ -25,30 +25,47 @@ LUT_SIZE = 128  # texels per side; the shader samples it with linear filtering
 SAMPLES = 256  # importance samples per texel
 
 
-def cache_file(size: int = LUT_SIZE, samples: int = SAMPLES) -> Path:
-    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
-    return base / "tabletop-executive" / f"brdf_lut_{size}x{samples}.npy"
+FORMULA = 1  # bump when compute_brdf_lut changes: cached tables of another formula are not read
+
+
+def cache_file(size: int = LUT_SIZE, samples: int = SAMPLES) -> Path | None:
+    try:
+        base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    except RuntimeError:  # no home directory
+        return None
+    return base / "tabletop-executive" / f"brdf_lut_v{FORMULA}_{size}x{samples}.npy"
 
 
 @functools.lru_cache(maxsize=1)
 def brdf_lut(size: int = LUT_SIZE, samples: int = SAMPLES) -> np.ndarray:
     """The table of :func:`compute_brdf_lut`, from the user's cache when it is there."""
     path = cache_file(size, samples)
-    try:
-        table = np.load(path)
-        if table.shape == (size, size, 2) and table.dtype == np.float32:
-            return table
-    except (OSError, ValueError):
-        pass
+    if path is not None:
+        try:
+            table = np.load(path)
+            if table.shape == (size, size, 2) and table.dtype == np.float32:
+                return table
+        except (OSError, ValueError, EOFError):
+            pass
     table = compute_brdf_lut(size, samples)
-    try:  # atomic, so two processes starting at once never read half a file
+    if path is not None:
+        _save(path, table)
+    return table
+
+
+def _save(path: Path, table: np.ndarray) -> None:
+    """Write atomically, so two processes starting at once never read half a file; a read-only
+    cache directory only means the table is computed every time."""
+    temporary = None
+    try:
         path.parent.mkdir(parents=True, exist_ok=True)
         with tempfile.NamedTemporaryFile(dir=path.parent, suffix=".npy", delete=False) as out:
+            temporary = out.name
             np.save(out, table)
-        os.replace(out.name, path)
-    except OSError:  # a read-only home: compute it every time
-        pass
-    return table
+        os.replace(temporary, path)
+    except OSError:
+        if temporary is not None:
+            Path(temporary).unlink(missing_ok=True)
 
 
 def compute_brdf_lut(size: int = LUT_SIZE, samples: int = SAMPLES) -> np.ndarray:
