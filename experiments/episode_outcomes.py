@@ -186,10 +186,12 @@ SPREAD_PARTS = 3  # disjoint scene subsets a large run's spread is shown over
 SPREAD_MIN_SCENES = 8  # per subset; smaller runs show no spread
 
 
-def subset_spread(episodes: list[dict], seeds, tasks, planners, ours: str, base: str) -> dict:
+def subset_spread(episodes: list[dict], seeds, tasks, planners, ours: str, baselines) -> dict:
     """The table over :data:`SPREAD_PARTS` disjoint runs of consecutive scenes (e.g. 48 -> 3 x 16):
     per task and system the successes and mean simulated time of each part, and the time ``ours``
-    saves against ``base`` in each. Empty when a part would hold fewer than SPREAD_MIN_SCENES scenes."""
+    saves against each of ``baselines`` in each. Empty when a part would hold fewer than
+    SPREAD_MIN_SCENES scenes."""
+    baselines = [baselines] if isinstance(baselines, str) else list(baselines)
     seeds = sorted(seeds)
     size = len(seeds) // SPREAD_PARTS
     if size < SPREAD_MIN_SCENES:
@@ -200,7 +202,7 @@ def subset_spread(episodes: list[dict], seeds, tasks, planners, ours: str, base:
                               "mean_sim_s": [t.get(task, {}).get(planner, {}).get("mean_sim_s") for t in tables]}
                     for planner in planners} for task in tasks}
     return {"scenes": [[part[0], part[-1]] for part in parts], "per_part": size, "cells": cells,
-            "time_saving_percent": [time_saving(t, ours, base) for t in tables], "against": base}
+            "time_saving_percent": {base: [time_saving(t, ours, base) for t in tables] for base in baselines}}
 
 
 def plot_table(path: Path, table: dict, planners, perception: str = "oracle") -> None:
@@ -288,7 +290,7 @@ def write_table3(args, episodes, tasks, planners, wall: float, privileged=("orac
               "wall_s_per_episode": round(wall / max(len(episodes), 1), 1), "peak_rss_mb": round(peak_mb, 1)}
     if merged_from:
         result["merged_from"] = list(merged_from)
-    spread = subset_spread(episodes, args.scene_seeds, tasks, planners, ours, base) if baselines else {}
+    spread = subset_spread(episodes, args.scene_seeds, tasks, planners, ours, baselines) if baselines else {}
     if spread:
         result["subsets"] = spread
     if fleet:
@@ -341,9 +343,10 @@ def write_table3(args, episodes, tasks, planners, wall: float, privileged=("orac
             for planner, cell in by_planner.items():
                 lines.append(f"| {task} | {planner} | " + " | ".join(f"{v}/{spread['per_part']}" for v in cell["successes"])
                              + " | " + " | ".join(str(v) for v in cell["mean_sim_s"]) + " |")
-        lines += ["", f"Time saved by {ours} vs {spread['against']} (%), per run: "
-                  + "; ".join(f"{n}: " + ", ".join(f"{k} {v}" for k, v in saving.items())
-                              for n, saving in zip(names, spread["time_saving_percent"]))]
+        for against_base, savings in spread["time_saving_percent"].items():
+            lines += ["", f"Time saved by {ours} vs {against_base} (%), per run: "
+                      + "; ".join(f"{n}: " + ", ".join(f"{k} {v}" for k, v in saving.items())
+                                  for n, saving in zip(names, savings))]
     lines += ["", "## Failure causes (failed episodes)", "", "| system | " + " | ".join(FAILURE_CLASSES) + " |",
               "|---|" + "---|" * len(FAILURE_CLASSES)]
     lines += [f"| {s} | " + " | ".join(str(causes[s][c]) for c in FAILURE_CLASSES) + " |" for s in planners]

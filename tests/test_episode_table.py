@@ -129,6 +129,6 @@ def test_a_large_run_shows_its_spread_over_three_disjoint_runs_of_scenes():
     assert spread["scenes"] == [[0, 15], [16, 31], [32, 47]] and spread["per_part"] == 16
     assert spread["cells"]["ST"]["a"]["successes"] == [16, 15, 16]
     assert spread["cells"]["ST"]["b"]["mean_sim_s"] == [18.0, 19.0, 20.0]
-    assert [s["ST"] for s in spread["time_saving_percent"]] == [10.0, 5.0, 0.0]
+    assert [s["ST"] for s in spread["time_saving_percent"]["a"]] == [10.0, 5.0, 0.0]
     # 12 scenes split three ways is too few to read a spread from
     assert subset_spread([e for e in episodes if e["seed"] < 12], range(12), ["ST"], ["a", "b"], "b", "a") == {}
