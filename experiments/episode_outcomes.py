@@ -109,12 +109,17 @@ FAILURE_CLASSES = ("grasping", "perception: missed object", "perception: phantom
                    "perception: wrong relation", "out of the camera's view", "planning")
 
 
+# tree failures that end a run on a grasp: a failed or given-up grasp, or a plan left with only
+# what the robot gave up on (the Plan node's two reasons)
+GRASP_FAILURES = ("ExecuteGrasp", "GraspNotAbandoned", "Plan: the robot gave up", "Plan: the plan begins with")
+
+
 def failure_class(episode: dict) -> str:
     """What a failed episode failed on, from its tree failures and its looks' errors, in this order:
 
     - a grasp of a detection that matches no true object: perception, phantom object;
-    - the run stopped on a grasp (failed, given up, or the budget spent on failed grasps):
-      grasping;
+    - the run stopped on a grasp (failed, given up, only given-up objects left to plan, or the
+      budget spent on failed grasps): grasping;
     - a target was lost by the target tracking, or missed by a look (never found, or the table
       reported clear with it on it): perception, missed object;
     - a look got a relation wrong between true objects: perception, wrong relation;
@@ -128,7 +133,7 @@ def failure_class(episode: dict) -> str:
         if not grasp["success"] and 0 <= grasp["look"] < len(looks) and grasp["object"] in looks[grasp["look"]]["phantom"]:
             return FAILURE_CLASSES[2]
     last = [f for f in failures if not f.startswith("GraspBudgetLeft")]
-    if episode["status"] != "SUCCESS" and last and last[-1].startswith(("ExecuteGrasp", "GraspNotAbandoned")):
+    if episode["status"] != "SUCCESS" and last and last[-1].startswith(GRASP_FAILURES):
         return FAILURE_CLASSES[0]
     targets = set(episode.get("target_ids", []))
     lost = episode["status"] != "SUCCESS" and last and last[-1].startswith("UpdateTargets")

@@ -356,12 +356,18 @@ def test_a_signal_halts_the_run_and_keeps_its_report(tmp_path, sig, code):
     assert any(e["id"] == "ExecuteGrasp" and e["from"] == "RUNNING" and e["to"] == "IDLE" for e in log)  # halted
 
 
-def test_a_task_ends_when_the_robot_gives_up_on_an_object(run_cli, tmp_path):
-    # the apple is out of reach: the robot says it gives up, and the task ends at once with its
-    # reason instead of spending the 20-grasp budget on the apple
+def test_the_robot_giving_up_on_an_object_leaves_it_be_and_the_task_ends_with_its_reason(run_cli, tmp_path):
+    # the apple is out of reach: the robot says it gives up; the plans leave the apple be, the
+    # rest of the table is cleared, and then the task ends with the robot's reason instead of
+    # spending the 20-grasp budget on the apple
     result = run_cli("run", "trees/clear_table.xml", *DOUBLE_PLUGINS, "-o", "robot.unreachable=apple", "--out", str(tmp_path))
     assert result.returncode == 1
     summary = summary_of(result)
-    assert summary["status"] == "FAILURE" and summary["grasps"] <= 6
-    assert summary["failures"][-1] == "GraspNotAbandoned: the robot gave up: out of reach: the apple is too far"
-    assert "error: task failed: GraspNotAbandoned: the robot gave up: out of reach" in result.stderr
+    grasps = [json.loads(p.read_text()) for p in sorted((tmp_path / "steps").glob("grasp_*.json"))]
+    apple_grasps = [g for g in grasps if not g["result"]["success"]]
+    assert len(apple_grasps) == 1 and apple_grasps[0]["result"]["gave_up"]  # asked once, never again
+    assert sum(g["result"]["success"] for g in grasps) == len(grasps) - 1 >= 3  # everything else was fetched
+    assert summary["status"] == "FAILURE" and summary["grasps"] == len(grasps) < 20
+    assert summary["failures"][-1].startswith("Plan: the robot gave up on every remaining target: apple (object ")
+    assert summary["failures"][-1].endswith("out of reach: the apple is too far")
+    assert "error: task failed: Plan: the robot gave up on every remaining target: apple" in result.stderr

@@ -136,6 +136,22 @@ def test_failed_grasps_of_an_object_are_counted_until_it_is_taken():
     assert failed.attempts(apple) == 0
 
 
+
+def test_a_failed_sliver_is_not_the_plate_over_it_and_taking_the_plate_forgives_it():
+    from plugins.robots.sapien_ur5e.retries import FailedGrasps
+
+    failed = FailedGrasps()
+    # the lower strip of a plate's box (another plate under it, or a second partial detection)
+    sliver = GraspAction(object=1, category="plate", bbox=(201, 181, 390, 250), destination="target")
+    plate = GraspAction(object=0, category="plate", bbox=(188, 75, 401, 250), destination="target")
+    elsewhere = GraspAction(object=2, category="plate", bbox=(500, 300, 600, 330), destination="target")
+    for _ in range(3):
+        failed.remember(sliver, False)
+    failed.remember(elsewhere, False)
+    assert failed.attempts(sliver) == 3 and failed.attempts(plate) == 0
+    failed.remember(plate, True)  # the sliver's centre lay inside the plate's box
+    assert failed.attempts(sliver) == 0 and failed.attempts(elsewhere) == 1
+
 def test_a_far_grasp_leans_away_from_the_robot_without_going_deeper():
     from plugins.robots.sapien_ur5e.retries import tilted
 

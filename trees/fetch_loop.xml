@@ -8,7 +8,8 @@
     max_grasps      guard: the loop fails once this many grasps have been tried
     grasp_attempts  tries per planned grasp before replanning from a fresh observation
   Blackboard outputs: done (true when the planner reported that nothing is left), grasps,
-    and the last observation, scene, target_ids, plan and grasp_result.
+    abandoned (the objects the robot gave up on), and the last observation, scene, target_ids,
+    plan and grasp_result.
   A perception or planner node that goes away (killed, frozen, cut off) fails its call; the
   call is made once more when the node is back (RetryAfterReconnect waits up to the run's
   node wait), and a planner that came back is first told again that the task began.
@@ -57,7 +58,7 @@
             <NodeUnchanged kind="planner" epoch="{planner_epoch}"/>
             <BeginTask epoch="{planner_epoch}"/>
           </Fallback>
-          <Plan scene="{scene}" targets="{target_ids}" plan="{plan}"/>
+          <Plan scene="{scene}" targets="{target_ids}" abandoned="{abandoned}" plan="{plan}"/>
         </Sequence>
       </RetryAfterReconnect>
       <Fallback>
@@ -66,19 +67,27 @@
           <Script code="done := true"/>
         </Sequence>
         <!-- A grasp that still fails after its retries is not fatal: the next step replans
-             from a fresh observation, and the guard above bounds the total; but when the robot
-             gives up on the object (out of reach, too many failed tries) the task ends here. -->
+             from a fresh observation, and the guard above bounds the total.  When the robot
+             gives up on the object (out of reach, too many failed tries), the next plans leave
+             it be (Plan fails, with the robot's reason, once only such objects stand between
+             the task and its end) until a grasp of what lies on or under it changed its place. -->
         <Sequence>
           <ForceSuccess>
             <RetryUntilSuccessful num_attempts="{grasp_attempts}">
-              <Sequence>
-                <GraspBudgetLeft used="{grasps}" limit="{max_grasps}"/>
-                <Script code="grasps += 1"/>
-                <ExecuteGrasp plan="{plan}" scene="{scene}" result="{grasp_result}" removed="{removed}"/>
-              </Sequence>
+              <Fallback>
+                <Sequence>
+                  <GraspBudgetLeft used="{grasps}" limit="{max_grasps}"/>
+                  <Script code="grasps += 1"/>
+                  <ExecuteGrasp plan="{plan}" scene="{scene}" result="{grasp_result}" removed="{removed}"/>
+                </Sequence>
+                <!-- no second try of an object the robot just gave up on -->
+                <Inverter>
+                  <GraspNotAbandoned result="{grasp_result}"/>
+                </Inverter>
+              </Fallback>
             </RetryUntilSuccessful>
           </ForceSuccess>
-          <GraspNotAbandoned result="{grasp_result}"/>
+          <RememberAbandoned result="{grasp_result}" plan="{plan}" scene="{scene}" abandoned="{abandoned}"/>
         </Sequence>
       </Fallback>
     </Sequence>

@@ -2,12 +2,14 @@
 
 from .plugin_actions import PLUGIN_ACTIONS, BeginTask, ExecuteGrasp, Observe, Perceive, Plan, PluginAction, ResetRobot
 from .recovery import RECOVERY_NODES, NodeUnchanged, RetryAfterReconnect
+from .abandoned import ABANDONED_NODES, RememberAbandoned, abandoned_ids
 from .task_nodes import TASK_NODES, CheckTargetCount, GraspBudgetLeft, GraspNotAbandoned, PlanIsDone, UpdateTargets, match_targets, parse_target_spec
 
-EXECUTIVE_NODES = PLUGIN_ACTIONS + TASK_NODES + RECOVERY_NODES
+EXECUTIVE_NODES = PLUGIN_ACTIONS + TASK_NODES + ABANDONED_NODES + RECOVERY_NODES
 
 __all__ = [
     "EXECUTIVE_NODES", "PluginAction", "ResetRobot", "Observe", "Perceive", "BeginTask", "Plan", "ExecuteGrasp",
-    "UpdateTargets", "PlanIsDone", "CheckTargetCount", "GraspBudgetLeft", "GraspNotAbandoned", "match_targets",
+    "UpdateTargets", "PlanIsDone", "CheckTargetCount", "GraspBudgetLeft", "GraspNotAbandoned", "RememberAbandoned",
+    "abandoned_ids", "match_targets",
     "parse_target_spec", "RetryAfterReconnect", "NodeUnchanged",
 ]

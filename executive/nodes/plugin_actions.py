@@ -19,6 +19,7 @@ from py_trees.common import Status
 from ..messages import GraspAction, MessageError, Observation, SceneGraph, SceneSpec
 from ..messages import Plan as PlanMessage
 from ..tree import InputPort, OutputPort, StatefulAction
+from .abandoned import abandoned_ids
 
 
 def _timeout_port(default_s: float) -> Any:
@@ -151,7 +152,11 @@ class Plan(PluginAction):
     """Plan the decision chain for ``targets`` in ``scene``; writes the Plan to ``plan``.
 
     With no targets left there is nothing to ask: the node writes the empty plan (the report
-    action) itself, so the loop ends once every target has left the table.
+    action) itself, so the loop ends once every target has left the table.  The objects of
+    ``abandoned`` (:class:`RememberAbandoned`: the robot gave up on them) are no targets of the
+    request, and FAILURE, with the robot's reason, when they are all that is left of the targets
+    or when the plan would begin with one of them: the task ends honestly instead of asking the
+    robot for what it said it cannot do.
     """
 
     KIND, VERB, REPLY_PORT = "planner", "plan", "plan"
@@ -159,19 +164,40 @@ class Plan(PluginAction):
     ports = [
         InputPort("scene", SceneGraph, required=True, description="the perceived scene"),
         InputPort("targets", list[int], required=True, description="target object ids in that scene"),
+        InputPort("abandoned", object, default=None,
+                  description="objects the robot gave up on (RememberAbandoned): planned around"),
         OutputPort("plan", PlanMessage, description="the predicted decision chain (empty: nothing to do)"),
         _timeout_port(30.0),
         ERROR_PORT,
     ]
 
+    def _abandoned(self) -> dict[int, dict]:
+        return abandoned_ids(self.get_input("abandoned"), self.get_input("scene"))
+
     def arguments(self) -> tuple:
-        return (self.get_input("scene"), list(self.get_input("targets")))
+        skipped = self._abandoned()
+        return (self.get_input("scene"), [t for t in self.get_input("targets") if t not in skipped])
 
     def on_start(self) -> Status:
-        if not list(self.get_input("targets")):
+        targets = list(self.get_input("targets"))
+        if not targets:
             names = self.context["plugins"].names if "plugins" in self.context else {}
             return self.on_reply(PlanMessage(planner=names.get("planner", ""), targets=()))
+        skipped = self._abandoned()
+        if all(t in skipped for t in targets):
+            return self.fail("the robot gave up on every remaining target: " + "; ".join(
+                f"{skipped[t]['category']} (object {t}): {skipped[t].get('reason')}" for t in targets))
         return super().on_start()
+
+    def on_reply(self, value: Any) -> Status:
+        first = getattr(value, "first", None)
+        skipped = self._abandoned()
+        if first is not None and first.object in skipped:
+            entry = skipped[first.object]
+            super().on_reply(value)
+            return self.fail(f"the plan begins with {entry['category']} (object {first.object}), which the robot "
+                             f"gave up on: {entry.get('reason')}")
+        return super().on_reply(value)
 
 
 class ExecuteGrasp(PluginAction):

@@ -33,7 +33,7 @@ RETRY_VARIATIONS = {
 }  # (yaw about the vertical in degrees, height change m, shift along the jaws' x axis m)
 MAX_TRIES_PER_OBJECT = 6
 APPROACH_TILTS = (0.0, 15.0, 30.0, 45.0)  # degrees, tried in this order until the arm reaches
-SAME_OBJECT_SHIFT = 0.5  # a box whose centre moved less than this share of its diagonal is the same object
+SAME_OBJECT_SHIFT = 0.5  # a box whose centre moved and size changed by less than this share of its diagonal is the same object
 
 
 def varied(candidate, category: str, attempt: int):
@@ -79,8 +79,22 @@ def _box_centre(bbox) -> np.ndarray:
     return np.array([(bbox[0] + bbox[2]) / 2, (bbox[1] + bbox[3]) / 2])
 
 
+def _diagonal(bbox) -> float:
+    return max(math.hypot(bbox[2] - bbox[0], bbox[3] - bbox[1]), 1.0)
+
+
+def _inside(point, bbox) -> bool:
+    return bool(bbox[0] <= point[0] <= bbox[2] and bbox[1] <= point[1] <= bbox[3])
+
+
 class FailedGrasps:
-    """The failed grasps since the reset, by category and box: a box about where a failed one was is the same object."""
+    """The failed grasps since the reset, by category and box.
+
+    A box about where a failed one was, and about as large, is the same object: the size tells a
+    plate from the sliver of another plate under it (or from a second, partial detection of it).
+    A successful grasp forgets its own object's failures and those of every object whose box
+    centre lay inside the grasped object's box: what lay on or under it is in a new situation.
+    """
 
     def __init__(self) -> None:
         self._failed: list[dict] = []
@@ -89,17 +103,19 @@ class FailedGrasps:
         self._failed = []
 
     def _same_object(self, failure: dict, action: GraspAction) -> bool:
-        diagonal = max(math.hypot(action.bbox[2] - action.bbox[0], action.bbox[3] - action.bbox[1]), 1.0)
-        return (failure["category"] == action.category
-                and np.linalg.norm(failure["centre"] - _box_centre(action.bbox)) <= SAME_OBJECT_SHIFT * diagonal)
+        diagonal = _diagonal(failure["bbox"])
+        shift = np.linalg.norm(_box_centre(failure["bbox"]) - _box_centre(action.bbox))
+        size_change = abs(_diagonal(action.bbox) - diagonal)
+        return failure["category"] == action.category and shift + size_change <= SAME_OBJECT_SHIFT * diagonal
 
     def attempts(self, action: GraspAction) -> int:
         """How many grasps of this object failed since the reset."""
         return sum(1 for f in self._failed if self._same_object(f, action))
 
     def remember(self, action: GraspAction, success: bool) -> None:
-        """A success forgets the object's failures; a failure counts one more."""
+        """A success forgets the object's failures and those of what lay within its box; a failure counts one more."""
         if success:
-            self._failed = [f for f in self._failed if not self._same_object(f, action)]
+            self._failed = [f for f in self._failed
+                            if not self._same_object(f, action) and not _inside(_box_centre(f["bbox"]), action.bbox)]
         else:
-            self._failed.append({"category": action.category, "centre": _box_centre(action.bbox)})
+            self._failed.append({"category": action.category, "bbox": tuple(float(v) for v in action.bbox)})
