@@ -44,8 +44,8 @@ from .messages import (
 PLUGIN_GROUP = "executive.plugins"
 COMMAND_GROUP = "executive.commands"
 KINDS = PLUGIN_KINDS
-# the plugins `executive run` uses unless told otherwise
-DEFAULT_PLUGINS = {"perception": "oracle", "planner": "hsrn_pomdp", "robot": "sapien_ur5e"}
+# the plugins `executive run` uses unless told otherwise: learned perception (the oracle is privileged)
+DEFAULT_PLUGINS = {"perception": "hsrn", "planner": "hsrn_pomdp", "robot": "sapien_ur5e"}
 
 
 class PluginError(RuntimeError):

@@ -116,3 +116,16 @@ def test_robot_messages_on_the_wire():
     assert SceneSpec.from_dict(SceneSpec(seed=3, options={"objects": 4}).to_dict()).seed == 3
     with pytest.raises(MessageError, match="type: expected a Plan message"):
         message_from_wire(message_to_wire(result), Plan)
+
+
+def test_a_relation_s_probability_is_that_of_its_class_for_its_pair():
+    graph = SceneGraph.from_dict(DEFAULT_SCENE)
+    assert graph.relation_probability(graph.relations[0]) is None  # no pair probabilities
+    n = len(graph.objects)
+    probs = np.zeros((n, n, 5))
+    probs[..., 4] = 1.0
+    stable = next(r for r in graph.relations if r.kind == "stable")
+    i, j = graph.index_of(stable.parent), graph.index_of(stable.child)
+    probs[i, j] = [0.1, 0.0, 0.7, 0.0, 0.2]  # op, oc, np, nc, none
+    graph = SceneGraph.from_dict(scene(pair_probs={"classes": ["op", "oc", "np", "nc", "none"], "probs": probs.tolist()}))
+    assert graph.relation_probability(stable) == pytest.approx(0.7)

@@ -121,7 +121,7 @@ def _browse(page: Path, *args: str) -> subprocess.CompletedProcess:
 def test_the_page_of_a_simulated_episode_opens_in_a_browser_with_every_image(run_cli, tmp_path):
     _chromium()
     out = tmp_path / "episode"
-    result = run_cli("run", "trees/single_target.xml", "--targets", "pear", "-o", "robot.objects=3",
+    result = run_cli("run", "trees/single_target.xml", "--targets", "pear", "--perception", "oracle", "-o", "robot.objects=3",
                      "-o", "robot.image_width=320", "-o", "robot.image_height=240", "--seed", "1",
                      "--out", str(out), timeout=300)
     assert (out / "index.html").is_file(), result.stderr

@@ -180,6 +180,14 @@ class SceneGraph:
     def ids_of_category(self, category: str) -> list[int]:
         return [o.id for o in self.objects if o.category == category]
 
+    def relation_probability(self, relation: Relation) -> float | None:
+        """The pair probability of ``relation``'s class: P(parent is the natural parent of child)
+        for a stable relation, P(ordinary parent) for a weak one; None without ``pair_probs``."""
+        if self.pair_probs is None:
+            return None
+        k = self.pair_probs.class_index("np" if relation.kind == "stable" else "op")
+        return float(self.pair_probs.probs[self.index_of(relation.parent), self.index_of(relation.child), k])
+
     # -- (de)serialisation
     def to_dict(self) -> dict:
         return {

@@ -17,23 +17,24 @@ from .task_nodes import _box, _centre, _distance, _size_change
 
 __all__ = ["ABANDONED_NODES", "RememberAbandoned", "abandoned_ids"]
 
-SAME_ABANDONED = 0.5  # box diagonals (centre shift plus size change) a given-up object's box may differ by
+SAME_SHIFT = 0.5  # box diagonals a given-up object's box centre may move and stay that object ...
+SAME_SIZE = 0.3  # ... when its diagonal changed by at most this share of it
 
 
 def abandoned_ids(abandoned: Sequence[dict] | None, scene: SceneGraph) -> dict[int, dict]:
     """The objects of ``scene`` that are ones the robot gave up on (:class:`RememberAbandoned`'s
-    entries), with their entry: per entry the same-category object whose box differs least
-    (centre shift plus size change, in the entry's box diagonals; at most ``SAME_ABANDONED``),
-    one object per entry.  The size counts: the sliver of a plate under another is not that
-    plate."""
+    entries), with their entry: per entry the same-category object whose box centre moved at
+    most ``SAME_SHIFT`` of the entry's box diagonal and whose diagonal changed at most
+    ``SAME_SIZE`` of it, the least changed first, one object per entry.  The size counts: the
+    sliver of a plate under another is not that plate."""
     found: dict[int, dict] = {}
     candidates = []
     for index, entry in enumerate(abandoned or ()):
         for obj in scene.objects:
             if obj.category == entry.get("category") and obj.bbox is not None and entry.get("bbox") is not None:
-                cost = _distance(entry, obj) + _size_change(entry, obj)
-                if cost <= SAME_ABANDONED:
-                    candidates.append((cost, index, obj.id))
+                shift, size = _distance(entry, obj), _size_change(entry, obj)
+                if shift <= SAME_SHIFT and size <= SAME_SIZE:
+                    candidates.append((shift + size, index, obj.id))
     used: set[int] = set()
     for _, index, obj_id in sorted(candidates):
         if index in used or obj_id in found:

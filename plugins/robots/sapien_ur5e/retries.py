@@ -33,7 +33,8 @@ RETRY_VARIATIONS = {
 }  # (yaw about the vertical in degrees, height change m, shift along the jaws' x axis m)
 MAX_TRIES_PER_OBJECT = 6
 APPROACH_TILTS = (0.0, 15.0, 30.0, 45.0)  # degrees, tried in this order until the arm reaches
-SAME_OBJECT_SHIFT = 0.5  # a box whose centre moved and size changed by less than this share of its diagonal is the same object
+SAME_OBJECT_SHIFT = 0.5  # a box whose centre moved less than this share of its diagonal is the same object ...
+SAME_OBJECT_SIZE = 0.3  # ... when its diagonal changed by less than this share of it
 
 
 def varied(candidate, category: str, attempt: int):
@@ -90,8 +91,9 @@ def _inside(point, bbox) -> bool:
 class FailedGrasps:
     """The failed grasps since the reset, by category and box.
 
-    A box about where a failed one was, and about as large, is the same object: the size tells a
-    plate from the sliver of another plate under it (or from a second, partial detection of it).
+    A box about where a failed one was (:data:`SAME_OBJECT_SHIFT`), and about as large
+    (:data:`SAME_OBJECT_SIZE`), is the same object: the size tells a plate from the sliver of
+    another plate under it (or from a second, partial detection of it).
     A successful grasp forgets its own object's failures and those of every object whose box
     centre lay inside the grasped object's box: what lay on or under it is in a new situation.
     """
@@ -106,7 +108,8 @@ class FailedGrasps:
         diagonal = _diagonal(failure["bbox"])
         shift = np.linalg.norm(_box_centre(failure["bbox"]) - _box_centre(action.bbox))
         size_change = abs(_diagonal(action.bbox) - diagonal)
-        return failure["category"] == action.category and shift + size_change <= SAME_OBJECT_SHIFT * diagonal
+        return (failure["category"] == action.category and shift <= SAME_OBJECT_SHIFT * diagonal
+                and size_change <= SAME_OBJECT_SIZE * diagonal)
 
     def attempts(self, action: GraspAction) -> int:
         """How many grasps of this object failed since the reset."""

@@ -66,7 +66,8 @@ def draw_step(rgb: np.ndarray, scene: Any = None, *, highlight=None, title: str 
                 continue
             x1, y1, x2, y2 = map(int, o.bbox)
             cv2.rectangle(image, (x1, y1), (x2, y2), _GREY, 1)
-            cv2.putText(image, f"{o.id}:{o.category}", (x1 + 2, max(10, y1 + 12)), cv2.FONT_HERSHEY_SIMPLEX, scale, _WHITE, 1, cv2.LINE_AA)
+            label = f"{o.id}:{o.category}" + ("" if o.score is None or o.score >= 1.0 else f" {o.score:.2f}")
+            cv2.putText(image, label, (x1 + 2, max(10, y1 + 12)), cv2.FONT_HERSHEY_SIMPLEX, scale, _WHITE, 1, cv2.LINE_AA)
         for r in scene.relations:
             if r.parent in boxes and r.child in boxes:
                 a, b = _centre(boxes[r.parent]), _centre(boxes[r.child])
@@ -134,11 +135,13 @@ def write_robot_step(report_dir: Path, step: int, observation, truth, action, re
         if plan is not None:
             lines.append(f"chain ({plan.planner}):")
             lines += ["  " + line for line in chain_lines(plan.chain, categories)]
-            lines.append("SRT shown: perceived (most likely)")
+            lines.append("SRT, supporter -> supported: perceived (most likely)")
         else:
-            lines.append("SRT shown: simulator ground truth (privileged)")
-        lines += [f"  {categories.get(r.parent, r.parent)}#{r.parent} -> {categories.get(r.child, r.child)}#{r.child} {r.kind}"
-                  for r in (shown.relations if shown is not None else ())]
+            lines.append("SRT, supporter -> supported: simulator ground truth (privileged)")
+        for r in shown.relations if shown is not None else ():
+            p = shown.relation_probability(r)
+            lines.append(f"  {categories.get(r.parent, r.parent)}#{r.parent} -> {categories.get(r.child, r.child)}#{r.child} "
+                         f"{r.kind}" + ("" if p is None else f" p={p:.2f}"))
         panel = draw_step(observation.rgb, shown, highlight=action.bbox, title=f"step {step}", lines=lines)
         cv2.imwrite(str(path), cv2.cvtColor(panel, cv2.COLOR_RGB2BGR))
     return path
