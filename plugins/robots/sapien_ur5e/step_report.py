@@ -135,13 +135,13 @@ def write_robot_step(report_dir: Path, step: int, observation, truth, action, re
         if plan is not None:
             lines.append(f"chain ({plan.planner}):")
             lines += ["  " + line for line in chain_lines(plan.chain, categories)]
-            lines.append("SRT, supporter -> supported: perceived (most likely)")
+            lines.append("SRT, perceived (most likely):")
         else:
-            lines.append("SRT, supporter -> supported: simulator ground truth (privileged)")
+            lines.append("SRT, simulator truth (privileged):")
         for r in shown.relations if shown is not None else ():
             p = shown.relation_probability(r)
-            lines.append(f"  {categories.get(r.parent, r.parent)}#{r.parent} -> {categories.get(r.child, r.child)}#{r.child} "
-                         f"{r.kind}" + ("" if p is None else f" p={p:.2f}"))
+            lines.append(f"  {categories.get(r.parent, r.parent)}#{r.parent} supports {categories.get(r.child, r.child)}#{r.child} "
+                         f"({r.kind}" + ("" if p is None else f", p={p:.2f}") + ")")
         panel = draw_step(observation.rgb, shown, highlight=action.bbox, title=f"step {step}", lines=lines)
         cv2.imwrite(str(path), cv2.cvtColor(panel, cv2.COLOR_RGB2BGR))
     return path
