@@ -5,7 +5,7 @@ run's tree log: the wall time from the process start to the first Plan's success
 ResetRobot and Observe, and each later step's wall time (one Observe -> Plan -> ExecuteGrasp
 cycle).  Prints the figures; the target is the first plan within 5 s on an idle 2-core machine.
 
-    .venv/bin/python benchmarks/time_to_first_plan.py --seed 0 [--perception hsrn]
+    .venv/bin/python benchmarks/time_to_first_plan.py --seed 0 [--perception oracle]
 """
 
 from __future__ import annotations
@@ -28,14 +28,15 @@ def _first(events: list[dict], node_id: str, status: str = "SUCCESS") -> float |
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--perception", default="oracle")
+    parser.add_argument("--perception", default=None, help="default: the main job's (executive run's default)")
     parser.add_argument("--tree", default="trees/clear_table.xml")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "run"
         started = time.monotonic()
+        chosen = [] if args.perception is None else ["--perception", args.perception]
         run = subprocess.run([sys.executable, "-m", "executive.cli", "run", args.tree, "--seed", str(args.seed),
-                              "--perception", args.perception, "--out", str(out)],
+                              *chosen, "--out", str(out)],
                              cwd=REPO, capture_output=True, text=True, timeout=900)
         total = time.monotonic() - started
         if not (out / "tree_log.jsonl").is_file():
@@ -48,7 +49,8 @@ def main() -> int:
     first_plan = _first(events, "Plan")
     plans = [e["t"] for e in events if e["id"] == "Plan" and e["to"] == "SUCCESS"]
     steps = [round(b - a, 2) for a, b in zip(plans, plans[1:])]
-    print(f"{args.tree} seed {args.seed}, perception {args.perception}: {summary['status']}, {summary['grasps']} grasps")
+    print(f"{args.tree} seed {args.seed}, perception {summary['plugins']['perception']}: {summary['status']}, "
+          f"{summary['grasps']} grasps")
     print(f"  process start -> tree start (imports, plugins)   {offset:6.2f} s")
     for node in ("ResetRobot", "Observe", "Perceive"):
         t = _first(events, node)
