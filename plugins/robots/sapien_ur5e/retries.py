@@ -23,13 +23,14 @@ from .world.tableware import CUTLERY
 __all__ = ["APPROACH_TILTS", "MAX_TRIES_PER_OBJECT", "RETRY_VARIATIONS", "FailedGrasps", "tilted", "varied"]
 
 # per kind (cutlery: along the utensil; other top-down grasps: the jaws turned about the vertical
-# and lower; rim and side grasps: other heights on the wall), cycling
+# and lower; rim and side grasps: other heights on the wall; chord grasps: higher on the rim), cycling
 RETRY_VARIATIONS = {
     "cutlery": [(0.0, 0.0, 0.0), (0.0, 0.0, 0.02), (0.0, 0.0, -0.02), (0.0, 0.0, 0.035), (0.0, 0.0, -0.035)],
     "top_down": [(0.0, 0.0, 0.0), (90.0, 0.0, 0.0), (0.0, -0.008, 0.0), (90.0, -0.008, 0.0), (45.0, 0.005, 0.0)],
     "rim": [(0.0, 0.0, 0.0), (0.0, -0.004, 0.0), (0.0, 0.004, 0.0), (0.0, -0.008, 0.0), (0.0, 0.008, 0.0)],
     "side": [(0.0, 0.0, 0.0), (0.0, -0.01, 0.0), (0.0, 0.01, 0.0), (0.0, -0.02, 0.0), (0.0, 0.02, 0.0)],
     "handle_end": [(0.0, 0.0, 0.0), (0.0, -0.004, 0.0), (0.0, 0.004, 0.0)],
+    "chord": [(0.0, 0.0, 0.0), (0.0, 0.004, 0.0), (0.0, 0.008, 0.0)],
 }  # (yaw about the vertical in degrees, height change m, shift along the jaws' x axis m)
 MAX_TRIES_PER_OBJECT = 6
 APPROACH_TILTS = (0.0, 15.0, 30.0, 45.0)  # degrees, tried in this order until the arm reaches
@@ -46,7 +47,7 @@ def varied(candidate, category: str, attempt: int):
     yaw_deg, dz, shift = variations[attempt % len(variations)]
     rotation = yaw_matrix(math.radians(yaw_deg)) @ candidate.rotation
     position = candidate.position + shift * rotation[:, 0] + np.array([0.0, 0.0, dz])
-    if candidate.kind in ("top_down", "rim"):
+    if candidate.kind in ("top_down", "rim", "chord"):
         # never lower than the table allows: the fingertips stay at most a millimetre into it
         position[2] = max(position[2], candidate.support_z + PAD_HALF_LENGTH - 0.001)
     elif candidate.kind == "side":

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 from ..world.tableware import CATEGORIES, CUTLERY
 from .candidate import GraspCandidate, GraspError, GraspStrategy, GraspView
+from .chord import saucer_chord
 from .handle_end import handle_end
 from .points import refine_box
 from .rim import plate_rim, rim_pinch
@@ -22,7 +23,7 @@ __all__ = ["GRASP_TABLES", "STRATEGIES", "GraspTable", "grasp_groups"]
 
 STRATEGIES: dict[str, GraspStrategy] = {
     "side_band": side_band, "side_half_height": side_half_height,
-    "plate_rim": plate_rim, "rim_pinch": rim_pinch,
+    "plate_rim": plate_rim, "rim_pinch": rim_pinch, "saucer_chord": saucer_chord,
     "top_down_centre": top_down_centre, "top_down_grip": top_down_grip,
     "handle_end": handle_end,
 }
@@ -47,7 +48,8 @@ GRASP_TABLES = {
     # measured grasp stays 6 mm above the table, more than a fork is thick)
     "grasp_pose": GraspTable({
         **{c: ("side_band", "rim_pinch") for c in _VESSELS},
-        **{c: ("plate_rim", "rim_pinch") for c in _FLAT},
+        "plate": ("plate_rim", "rim_pinch"),
+        "saucer": ("saucer_chord", "plate_rim", "rim_pinch"),
         **{c: ("top_down_centre", "top_down_grip") for c in _BODIES},
         **{c: ("handle_end", "top_down_grip", "top_down_centre") for c in CUTLERY},
     }),
