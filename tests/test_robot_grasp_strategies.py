@@ -7,6 +7,7 @@ import pytest
 
 from executive.messages import Observation
 from plugins.robots.sapien_ur5e.grasp.candidate import PAD_HALF_LENGTH, GraspError, GraspView
+from plugins.robots.sapien_ur5e.grasp.chord import saucer_chord
 from plugins.robots.sapien_ur5e.grasp.handle_end import HANDLE_END_INSET, handle_end
 from plugins.robots.sapien_ur5e.grasp.rim import plate_rim, rim_circle
 from plugins.robots.sapien_ur5e.grasp.side import side_band
@@ -434,3 +435,32 @@ def test_every_grasp_table_gives_every_category_known_strategies():
     for table in GRASP_TABLES.values():
         assert set(table.rows) == set(CATEGORIES)
         assert all(row and set(row) <= set(STRATEGIES) for row in table.rows.values())
+
+
+def saucer_points(centre=(0.05, 0.0), rim=0.078, base=0.048, height=0.016) -> np.ndarray:
+    outer = lathe(lambda z: base + (rim - base) * z / height, 0.0, height, centre)
+    floor = lathe(lambda z: base - 0.005, 0.005, 0.006, centre)
+    return np.concatenate([outer, floor])
+
+
+def test_saucer_is_taken_across_its_far_chord_with_the_pads_outside_the_rim():
+    pose = camera_pose()
+    centre = np.array([0.05, 0.0])
+    depth, bbox = render(saucer_points(tuple(centre)), pose)
+    g = grasp(saucer_chord, depth, pose, bbox, "saucer", carries=False)
+    assert g.kind == "chord"
+    assert g.opening == pytest.approx(0.14)
+    assert g.position[0] > centre[0] + 0.03  # beyond the centre, away from the robot at x = -0.62
+    assert abs(g.rotation[0, 1]) < 0.1  # the jaws close along the rim's tangent there
+    # the open pads' corners nearest the centre pass outside the rim
+    corner = g.position[:2] + 0.07 * np.abs(g.rotation[:2, 1]) - 0.011 * np.array([1.0, 0.0])
+    assert np.linalg.norm(corner - centre) > 0.078
+    assert g.position[2] == pytest.approx(0.027, abs=0.002)  # fingertips under the rim
+
+
+def test_saucer_chord_leaves_a_loaded_saucer_and_a_narrow_rim_to_the_rim_grasps():
+    pose = camera_pose()
+    depth, bbox = render(saucer_points(), pose)
+    assert saucer_chord(GraspView("saucer", bbox, depth, K, pose, carries=True)) == []
+    depth, bbox = render(saucer_points(rim=0.1, base=0.06), pose)
+    assert saucer_chord(GraspView("saucer", bbox, depth, K, pose, carries=False)) == []

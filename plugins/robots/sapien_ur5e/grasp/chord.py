@@ -7,7 +7,9 @@
   so the jaws take the chord nearest the centre that the open pads still pass outside of,
   the jaw axis along the rim's tangent, on the side away from the robot: the saucer then lies
   between the jaws and the robot, and the carry's swing about the base presses it into the
-  jaws instead of out of them.
+  jaws instead of out of them.  Not for a saucer with something on it (``view.carries``): the
+  pads sweep over its far part, where a cup or fruit may stand, and the rim pinch takes the load
+  as well.
 """
 
 from __future__ import annotations
@@ -28,13 +30,15 @@ TABLE_CLEARANCE = 0.002  # fingertips this far above the table, well under the r
 # this far inside the full stroke
 RIM_CLEARANCE = 0.005
 STROKE_MARGIN = 0.002
-# the chord's contacts lie at least this far inside the rim's edge: a rim too wide for the
-# stroke would be pressed too obliquely to hold
-MIN_CHORD_DEPTH = 0.01
+# the rim's normal at the contacts turns at most this far from the jaw axis: pressed more
+# obliquely (a rim much wider than the stroke) the rim slides out between the pads
+MAX_CONTACT_ANGLE = math.radians(40.0)
 
 
 def saucer_chord(view: GraspView) -> list[GraspCandidate]:
     """Close across the far chord that the open pads clear, fingertips under the rim."""
+    if view.carries:
+        return []
     measure, radial = measured_object(view)
     radius = max(measure.length, measure.width) / 2
     half_open = MAX_STROKE / 2 - STROKE_MARGIN
@@ -42,7 +46,7 @@ def saucer_chord(view: GraspView) -> list[GraspCandidate]:
     # the pads' corners nearest the centre must pass outside the rim: how far out from the
     # centre those corners lie, along the radial, sets the chord
     inner_corner = math.sqrt(max(clear * clear - half_open * half_open, 0.0))
-    if radius - inner_corner < MIN_CHORD_DEPTH:
+    if inner_corner > radius * math.sin(MAX_CONTACT_ANGLE):
         return []
     point = measure.centre[:2] + radial * (inner_corner + PAD_HALF_WIDTH)
     z = view.table_z + TABLE_CLEARANCE + PAD_HALF_LENGTH
