@@ -25,11 +25,10 @@ __all__ = ["saucer_chord"]
 
 PAD_HALF_WIDTH = 0.011  # the pads reach this far either side of the jaw axis
 TABLE_CLEARANCE = 0.002  # fingertips this far above the table, well under the rim
-# the open pads' inner corners stay this far outside the measured rim on the way down (the
-# depth points fall short of the rim's outer edge by a few millimetres) and the open pads
-# this far inside the full stroke
+# the fully open pads' inner corners stay this far outside the measured rim on the way down:
+# the depth points fall short of the rim's outer edge by a few millimetres, so this is about
+# the margin left; each millimetre more presses the rim more obliquely
 RIM_CLEARANCE = 0.005
-STROKE_MARGIN = 0.002
 # the rim's normal at the contacts turns at most this far from the jaw axis: pressed more
 # obliquely (a rim much wider than the stroke) the rim slides out between the pads
 MAX_CONTACT_ANGLE = math.radians(40.0)
@@ -41,7 +40,7 @@ def saucer_chord(view: GraspView) -> list[GraspCandidate]:
         return []
     measure, radial = measured_object(view)
     radius = max(measure.length, measure.width) / 2
-    half_open = MAX_STROKE / 2 - STROKE_MARGIN
+    half_open = MAX_STROKE / 2
     clear = radius + RIM_CLEARANCE
     # the pads' corners nearest the centre must pass outside the rim: how far out from the
     # centre those corners lie, along the radial, sets the chord
