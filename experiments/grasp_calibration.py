@@ -327,6 +327,24 @@ def write_rates_file(path: Path, results: dict, trials: int, seed: int, wall_s: 
     return data
 
 
+def merged_rates(installed: dict, measured: dict) -> dict:
+    """``installed`` (a capability file) with the categories of ``measured`` (a calibration of some
+    categories) in place of its own; the pooled defaults are recounted over the merged categories."""
+    categories = {**installed.get("categories", {}), **measured["categories"]}
+    total = sum(e.get("trials", 0) for e in categories.values())
+    hits = sum(e.get("successes", 0) for e in categories.values())
+    lifts = sum(e.get("carry_lifts", 0) for e in categories.values())
+    stays = sum(e.get("carry_stays", 0) for e in categories.values())
+    default = {"grasp": round(max(hits / total, 0.5 / total), 4) if total else 0.85,
+               "carry": round(max(stays / lifts, 0.5 / lifts), 4) if lifts else 0.5,
+               "carry_lifts": lifts, "carry_stays": stays}
+    updated = sorted(measured["categories"])
+    return {**installed, "default": default, "categories": categories,
+            "updated": [*installed.get("updated", []),
+                        {"categories": updated, "trials": measured["trials"], "carry_trials": measured["carry_trials"],
+                         "seed": measured["seed"], "wall_s": measured["wall_s"]}]}
+
+
 def _plot(path: Path, results: dict, trials: int) -> None:
     import matplotlib
 
@@ -408,7 +426,8 @@ class CalibrateGrasps(Command):
                                  "calibration's file")
         parser.add_argument("--install", action="store_true",
                             help="also replace the robot's capability file (SapienUR5eRobot.CAPABILITIES_FILE), "
-                                 "which `executive run` hands to the planner")
+                                 "which `executive run` hands to the planner; with --categories, only those "
+                                 "categories' entries (the pooled defaults are recounted)")
 
     def run(self, args: argparse.Namespace) -> int:
         from plugins.robots.sapien_ur5e.world.tableware import CATEGORIES
@@ -464,7 +483,12 @@ class CalibrateGrasps(Command):
         if args.install:
             from plugins.robots.sapien_ur5e.robot_plugin import SapienUR5eRobot
 
-            SapienUR5eRobot.CAPABILITIES_FILE.write_text((args.out / "grasp_success_rates.json").read_text())
+            installed = SapienUR5eRobot.CAPABILITIES_FILE
+            if set(categories) >= set(CATEGORIES) or not installed.is_file():
+                installed.write_text((args.out / "grasp_success_rates.json").read_text())
+            else:  # some categories re-measured: they replace their own entries, the others stay
+                merged = merged_rates(json.loads(installed.read_text()), data)
+                installed.write_text(json.dumps(merged, indent=2) + "\n")
         print(json.dumps({"out": str(args.out), "wall_s": round(wall, 1),
                           "rates": {k: v["grasp"] for k, v in data["categories"].items()},
                           "carry": {k: v["carry"] for k, v in data["categories"].items() if "carry" in v}}))

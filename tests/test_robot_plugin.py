@@ -503,6 +503,27 @@ def test_a_calibration_where_no_carry_kept_its_child_still_writes_valid_rates(tm
     assert caps.default_carry == 0.25 and caps.carry("saucer", "cup") == 0.25 and caps.grasp("saucer") == 0.25
 
 
+def test_a_calibration_of_some_categories_replaces_only_their_entries_and_recounts_the_defaults(tmp_path):
+    from plugins.planners.capabilities import Capabilities
+    from experiments.grasp_calibration import merged_rates, write_rates_file
+
+    old = write_rates_file(tmp_path / "old.json", {
+        "saucer": {"trials": 20, "successes": 2, "durations_s": [], "failures": {}},
+        "bowl": {"trials": 20, "successes": 20, "durations_s": [], "failures": {}}}, trials=20, seed=0, wall_s=1.0,
+        carry={"bowl": {"trials": 10, "lifts": 10, "stays": 9, "outcomes": {}, "kinds": {}}}, carry_trials=10)
+    new = write_rates_file(tmp_path / "new.json", {"saucer": {"trials": 20, "successes": 16, "durations_s": [],
+                                                              "failures": {}}}, trials=20, seed=0, wall_s=2.0,
+                           carry={"saucer": {"trials": 10, "lifts": 9, "stays": 0, "outcomes": {}, "kinds": {}}},
+                           carry_trials=10)
+    merged = merged_rates(old, new)
+    assert merged["categories"]["bowl"] == old["categories"]["bowl"]
+    assert merged["categories"]["saucer"] == new["categories"]["saucer"]
+    assert merged["default"]["grasp"] == 0.9 and merged["default"]["carry_lifts"] == 19  # (16 + 20) / 40; 10 + 9
+    assert merged["updated"][-1]["categories"] == ["saucer"]
+    (tmp_path / "merged.json").write_text(__import__("json").dumps(merged))
+    assert Capabilities.load(tmp_path / "merged.json").grasp("saucer") == 0.8
+
+
 def test_a_success_that_put_a_non_target_with_the_targets_is_not_clean():
     from experiments.episode_outcomes import summarise
 
