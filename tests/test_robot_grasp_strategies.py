@@ -464,3 +464,14 @@ def test_saucer_chord_leaves_a_loaded_saucer_and_a_narrow_rim_to_the_rim_grasps(
     assert saucer_chord(GraspView("saucer", bbox, depth, K, pose, carries=True)) == []
     depth, bbox = render(saucer_points(rim=0.1, base=0.06), pose)
     assert saucer_chord(GraspView("saucer", bbox, depth, K, pose, carries=False)) == []
+
+
+def test_a_saucer_the_image_cuts_off_is_taken_at_the_chord_its_visible_rim_arc_gives():
+    pose = camera_pose()
+    depth, bbox = render(saucer_points(), pose)
+    whole = grasp(saucer_chord, depth, pose, bbox, "saucer", carries=False)
+    # the image ends a third of the way into the saucer's box (cropping rows keeps the intrinsics)
+    rows = bbox[1] + (bbox[3] - bbox[1]) // 3
+    cut = grasp(saucer_chord, depth[:rows], pose, (bbox[0], bbox[1], bbox[2], rows), "saucer", carries=False)
+    assert np.linalg.norm(cut.position[:2] - whole.position[:2]) < 0.006
+    assert abs(float(cut.rotation[:2, 1] @ whole.rotation[:2, 1])) > 0.99  # the same chord's direction

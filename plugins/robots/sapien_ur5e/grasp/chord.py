@@ -20,6 +20,7 @@ import numpy as np
 
 from .candidate import MAX_STROKE, PAD_HALF_LENGTH, GraspCandidate, GraspView, frame
 from .points import measured_candidates, measured_object
+from .rim import EDGE_PX, rim_circle
 
 __all__ = ["saucer_chord"]
 
@@ -39,7 +40,20 @@ def saucer_chord(view: GraspView) -> list[GraspCandidate]:
     if view.carries:
         return []
     measure, radial = measured_object(view)
-    radius = max(measure.length, measure.width) / 2
+    centre, radius = measure.centre[:2], max(measure.length, measure.width) / 2
+    h, w = np.asarray(view.depth).shape
+    x1, y1, x2, y2 = (float(c) for c in view.bbox)
+    if x1 <= EDGE_PX or y1 <= EDGE_PX or x2 >= w - EDGE_PX or y2 >= h - EDGE_PX:
+        # the image cuts the saucer off: its visible points say neither its centre nor its size;
+        # the circle through the rim's visible arc gives the centre, and the farthest visible
+        # points from it the rim's edge (as the footprint would, had the whole saucer been seen)
+        circle = rim_circle(measure.points, measure.top)
+        if circle is None:
+            return []
+        centre = circle[0]
+        radius = float(np.percentile(np.linalg.norm(measure.points[:, :2] - centre, axis=1), 99))
+        radial = centre - np.asarray(view.robot_xy, dtype=np.float64)
+        radial = radial / max(float(np.linalg.norm(radial)), 1e-9)
     half_open = MAX_STROKE / 2
     clear = radius + RIM_CLEARANCE
     # the pads' corners nearest the centre must pass outside the rim: how far out from the
@@ -47,7 +61,7 @@ def saucer_chord(view: GraspView) -> list[GraspCandidate]:
     inner_corner = math.sqrt(max(clear * clear - half_open * half_open, 0.0))
     if inner_corner > radius * math.sin(MAX_CONTACT_ANGLE):
         return []
-    point = measure.centre[:2] + radial * (inner_corner + PAD_HALF_WIDTH)
+    point = centre + radial * (inner_corner + PAD_HALF_WIDTH)
     z = view.table_z + TABLE_CLEARANCE + PAD_HALF_LENGTH
     rotation = frame(np.array([0.0, 0.0, -1.0]), np.array([-radial[1], radial[0], 0.0]))
     return measured_candidates(np.array([point[0], point[1], z]), rotation, MAX_STROKE, "chord", measure)
