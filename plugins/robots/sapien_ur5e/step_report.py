@@ -55,7 +55,7 @@ def chain_lines(chain: Sequence[Any], categories: dict[int, str] | None = None) 
 
 
 def draw_step(rgb: np.ndarray, scene: Any = None, *, highlight=None, title: str = "", lines: Sequence[str] = (),
-              panel_width: int = 300) -> np.ndarray:
+              panel_width: int = 340) -> np.ndarray:
     """One Fig. 7 panel as an RGB uint8 image (the camera image plus a text column on its right)."""
     image = np.ascontiguousarray(rgb.copy())
     scale = max(0.35, image.shape[0] / 900)
@@ -141,7 +141,7 @@ def write_robot_step(report_dir: Path, step: int, observation, truth, action, re
         for r in shown.relations if shown is not None else ():
             p = shown.relation_probability(r)
             lines.append(f"  {categories.get(r.parent, r.parent)}#{r.parent} supports {categories.get(r.child, r.child)}#{r.child} "
-                         f"({r.kind}" + ("" if p is None else f", p={p:.2f}") + ")")
+                         f"({r.kind}" + ("" if p is None else f" {p:.2f}") + ")")
         panel = draw_step(observation.rgb, shown, highlight=action.bbox, title=f"step {step}", lines=lines)
         cv2.imwrite(str(path), cv2.cvtColor(panel, cv2.COLOR_RGB2BGR))
     return path
