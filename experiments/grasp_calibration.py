@@ -252,6 +252,14 @@ def measure_child_alone(setups, trials: int, seed: int, image_size=(640, 480), p
     return results
 
 
+def _pooled_default(hits: int, total: int, stays: int, lifts: int) -> dict:
+    """The rates of a category with no measurement of its own: the grasps and carries pooled over
+    all, floored like every rate (no lift kept its child: a lift of the child alone fails the carry)."""
+    return {"grasp": round(max(hits / total, 0.5 / total), 4) if total else 0.85,
+            "carry": round(max(stays / lifts, 0.5 / lifts), 4) if lifts else 0.5,
+            "carry_lifts": lifts, "carry_stays": stays}
+
+
 def write_rates_file(path: Path, results: dict, trials: int, seed: int, wall_s: float, carry: dict | None = None,
                      carry_trials: int = 0, alone: dict | None = None) -> dict:
     """The capability file: grasp = measured rate (floored so that 0/N stays a valid probability), carry = measured share."""
@@ -261,10 +269,12 @@ def write_rates_file(path: Path, results: dict, trials: int, seed: int, wall_s: 
         n = max(entry["trials"], 1)
         rate = entry["successes"] / n
         categories[name] = {"grasp": round(max(rate, 0.5 / n), 4), "successes": entry["successes"], "trials": entry["trials"]}
+    total = sum(e["trials"] for e in results.values())
+    hits = sum(e["successes"] for e in results.values())
     lifts = sum(e["lifts"] for e in carry.values())
     stays = sum(e["stays"] for e in carry.values())
-    # floored like every rate: no lift kept its child (a lift of the child alone fails the carry)
-    default_carry = round(max(stays / lifts, 0.5 / lifts), 4) if lifts else 0.5
+    default = _pooled_default(hits, total, stays, lifts)
+    default_carry = default["carry"]
     for name, entry in carry.items():
         row = categories.setdefault(name, {})
         # no successful lift says nothing about carrying: the pooled share stands in
@@ -294,8 +304,6 @@ def write_rates_file(path: Path, results: dict, trials: int, seed: int, wall_s: 
                                    "grasps": part["grasps"], "dragged": part["dragged"]}
         if by_child:
             categories.setdefault(name, {})["child_alone"] = by_child
-    total = sum(e["trials"] for e in results.values())
-    hits = sum(e["successes"] for e in results.values())
     data = {
         "provisional": False,
         "note": ("Measured in simulation by `executive calibrate grasps`: grasp = isolated object, perception-based "
@@ -319,8 +327,7 @@ def write_rates_file(path: Path, results: dict, trials: int, seed: int, wall_s: 
                             "those grasps that lifted the supporter with it (0 where none held); measured per kind "
                             "of child; a pair not listed uses the child's own grasp rate and is not dragged"),
         },
-        "default": {"grasp": round(max(hits / total, 0.5 / total), 4) if total else 0.85, "carry": default_carry,
-                    "carry_lifts": lifts, "carry_stays": stays},
+        "default": default,
         "categories": categories,
     }
     path.write_text(json.dumps(data, indent=2) + "\n")
@@ -335,9 +342,7 @@ def merged_rates(installed: dict, measured: dict) -> dict:
     hits = sum(e.get("successes", 0) for e in categories.values())
     lifts = sum(e.get("carry_lifts", 0) for e in categories.values())
     stays = sum(e.get("carry_stays", 0) for e in categories.values())
-    default = {"grasp": round(max(hits / total, 0.5 / total), 4) if total else 0.85,
-               "carry": round(max(stays / lifts, 0.5 / lifts), 4) if lifts else 0.5,
-               "carry_lifts": lifts, "carry_stays": stays}
+    default = _pooled_default(hits, total, stays, lifts)
     updated = sorted(measured["categories"])
     return {**installed, "default": default, "categories": categories,
             "updated": [*installed.get("updated", []),

@@ -83,5 +83,4 @@ class RememberAbandoned(SyncAction):
         return Status.SUCCESS
 
 
-
 ABANDONED_NODES = (RememberAbandoned,)

@@ -171,19 +171,17 @@ class Plan(PluginAction):
         ERROR_PORT,
     ]
 
-    def _abandoned(self) -> dict[int, dict]:
-        return abandoned_ids(self.get_input("abandoned"), self.get_input("scene"))
+    _skipped: dict[int, dict] = {}  # the request's given-up objects (abandoned_ids), set in on_start
 
     def arguments(self) -> tuple:
-        skipped = self._abandoned()
-        return (self.get_input("scene"), [t for t in self.get_input("targets") if t not in skipped])
+        return (self.get_input("scene"), [t for t in self.get_input("targets") if t not in self._skipped])
 
     def on_start(self) -> Status:
         targets = list(self.get_input("targets"))
         if not targets:
             names = self.context["plugins"].names if "plugins" in self.context else {}
             return self.on_reply(PlanMessage(planner=names.get("planner", ""), targets=()))
-        skipped = self._abandoned()
+        self._skipped = skipped = abandoned_ids(self.get_input("abandoned"), self.get_input("scene"))
         if all(t in skipped for t in targets):
             return self.fail("the robot gave up on every remaining target: " + "; ".join(
                 f"{skipped[t]['category']} (object {t}): {skipped[t].get('reason')}" for t in targets))
@@ -191,9 +189,8 @@ class Plan(PluginAction):
 
     def on_reply(self, value: Any) -> Status:
         first = getattr(value, "first", None)
-        skipped = self._abandoned()
-        if first is not None and first.object in skipped:
-            entry = skipped[first.object]
+        if first is not None and first.object in self._skipped:
+            entry = self._skipped[first.object]
             super().on_reply(value)
             return self.fail(f"the plan begins with {entry['category']} (object {first.object}), which the robot "
                              f"gave up on: {entry.get('reason')}")

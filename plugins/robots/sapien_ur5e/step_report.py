@@ -66,7 +66,7 @@ def draw_step(rgb: np.ndarray, scene: Any = None, *, highlight=None, title: str 
                 continue
             x1, y1, x2, y2 = map(int, o.bbox)
             cv2.rectangle(image, (x1, y1), (x2, y2), _GREY, 1)
-            label = f"{o.id}:{o.category}" + ("" if o.score is None or o.score >= 1.0 else f" {o.score:.2f}")
+            label = f"{o.id}:{o.category}" + ("" if o.score >= 1.0 else f" {o.score:.2f}")
             cv2.putText(image, label, (x1 + 2, max(10, y1 + 12)), cv2.FONT_HERSHEY_SIMPLEX, scale, _WHITE, 1, cv2.LINE_AA)
         for r in scene.relations:
             if r.parent in boxes and r.child in boxes:

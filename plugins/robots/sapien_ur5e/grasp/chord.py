@@ -20,7 +20,7 @@ import numpy as np
 
 from .candidate import MAX_STROKE, PAD_HALF_LENGTH, GraspCandidate, GraspView, frame
 from .points import measured_candidates, measured_object
-from .rim import EDGE_PX, rim_circle
+from .rim import cut_off, rim_circle
 
 __all__ = ["saucer_chord"]
 
@@ -41,9 +41,7 @@ def saucer_chord(view: GraspView) -> list[GraspCandidate]:
         return []
     measure, radial = measured_object(view)
     centre, radius = measure.centre[:2], max(measure.length, measure.width) / 2
-    h, w = np.asarray(view.depth).shape
-    x1, y1, x2, y2 = (float(c) for c in view.bbox)
-    if x1 <= EDGE_PX or y1 <= EDGE_PX or x2 >= w - EDGE_PX or y2 >= h - EDGE_PX:
+    if cut_off(view):
         # the image cuts the saucer off: its visible points say neither its centre nor its size;
         # the circle through the rim's visible arc gives the centre, and the farthest visible
         # points from it the rim's edge (as the footprint would, had the whole saucer been seen)

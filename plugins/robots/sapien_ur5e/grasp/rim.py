@@ -15,7 +15,7 @@ import numpy as np
 from .candidate import MAX_STROKE, PAD_HALF_LENGTH, GraspCandidate, GraspView, frame
 from .points import MIN_POINTS, body_top, measured_candidates, measured_object, supported_object
 
-__all__ = ["plate_rim", "rim_pinch", "rim_circle"]
+__all__ = ["plate_rim", "rim_pinch", "rim_circle", "cut_off"]
 
 TABLE_CLEARANCE = 0.006  # fingertips stay this far above the table
 RIM_INSET = 0.012  # the pads straddle the rim this far in from the plate's edge
@@ -75,10 +75,7 @@ def rim_pinch(view: GraspView) -> list[GraspCandidate]:
     # the rim is the outermost part of a bowl or plate, so the nearest visible point is the
     # outer rim edge on the line to the robot; aim a few millimetres inside it, at the wall
     rim_xy = centre_xy + np.array([-to_object[1], to_object[0]]) * lateral + to_object[:2] * (near_edge + 0.004)
-    h, w = view.depth.shape
-    x1, y1, x2, y2 = (float(c) for c in view.bbox)
-    cut = x1 <= EDGE_PX or y1 <= EDGE_PX or x2 >= w - EDGE_PX or y2 >= h - EDGE_PX
-    if cut and vessel:
+    if cut_off(view) and vessel:
         # the image cuts the object off (a bowl close to the robot shows no near rim): the
         # nearest visible point is inside it; the circle through the rim's visible arc says
         # where the near rim is
@@ -94,6 +91,13 @@ def rim_pinch(view: GraspView) -> list[GraspCandidate]:
     position = np.array([rim_xy[0], rim_xy[1], z])
     return [GraspCandidate(position, frame(down, sign * to_object), down, 0.05, "rim", obj.support_z, top_z)
             for sign in (1.0, -1.0)]
+
+
+def cut_off(view: GraspView) -> bool:
+    """Whether the object's box touches the image border: the image cuts the object off."""
+    h, w = np.asarray(view.depth).shape
+    x1, y1, x2, y2 = (float(c) for c in view.bbox)
+    return x1 <= EDGE_PX or y1 <= EDGE_PX or x2 >= w - EDGE_PX or y2 >= h - EDGE_PX
 
 
 def rim_circle(points: np.ndarray, top_z: float):
