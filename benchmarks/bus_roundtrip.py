@@ -5,13 +5,18 @@
 Spawns a copy of itself (``--serve``) as an echo node, then times blocking ``Client.call``
 round trips for a small request and for an observation-sized one (640x480 RGB uint8 + 640x480
 uint16 depth, ~1.5 MB each way, encoded + sent + decoded in both directions). Goals:
-p50 <= 1 ms small, <= 5 ms observation. Beside each figure it prints the baseline of the same
-run: a bare zenoh ``session.get`` to a queryable that echoes the raw payload from its callback
-(no codec, no worker thread, no liveliness), so the ratio is what our layer adds to zenoh-python
-on this machine. A second baseline reads each payload into Python at both ends (``to_bytes`` and
-a reply built from those bytes, as any Python handler must: zenoh-python's ``ZBytes`` takes only
-``bytes`` and has no buffer protocol), the floor for a Python RPC layer. Prints the figures;
-asserts nothing.
+p50 <= 1 ms small, <= 5 ms observation. Beside each figure it prints three baselines of the same
+run, each a zenoh ``session.get`` to a queryable of the echo process:
+
+- bare: the queryable echoes the payload object it received; nothing is read into Python;
+- payloads read: each payload is read into Python at both ends (``to_bytes``, and a reply built
+  from those bytes), as any Python handler must: zenoh-python's ``ZBytes`` is built from bytes
+  by a copy and has no buffer protocol. The floor for any Python RPC layer;
+- codec: as "payloads read", plus our frame encoded and decoded at both ends, the handler run on
+  the queryable's callback: the floor for an RPC layer with this frame.
+
+The variants are timed in turn, one call of each per round, so that a slow moment of the machine
+weighs on all of them alike. Prints the figures and the ratios; asserts nothing.
 """
 
 from __future__ import annotations
@@ -24,23 +29,28 @@ import time
 import numpy as np
 
 from executive.bus import Client, NodeServer, alive_key, open_embedded_session, open_session, service_key
-from executive.bus.codec import encode
+from executive.bus.codec import decode, encode
 
 NAMESPACE = "bench"
 RAW_KEY = "tabletop/bench/raw/echo"
 READ_KEY = "tabletop/bench/raw/read"
+CODEC_KEY = "tabletop/bench/raw/codec"
 
 
 def serve(endpoint: str) -> None:
     session = open_session(connect=[endpoint], listen=["tcp/127.0.0.1:0"])
     node = NodeServer(session, "robot", "bench", NAMESPACE)
     node.serve("echo", lambda request: request)
-    raw = session.declare_queryable(RAW_KEY, lambda query: query.reply(query.key_expr, query.payload))
-    read = session.declare_queryable(READ_KEY, lambda query: query.reply(query.key_expr, query.payload.to_bytes()))
+    queryables = [
+        session.declare_queryable(RAW_KEY, lambda query: query.reply(query.key_expr, query.payload)),
+        session.declare_queryable(READ_KEY, lambda query: query.reply(query.key_expr, query.payload.to_bytes())),
+        session.declare_queryable(CODEC_KEY, lambda query: query.reply(
+            query.key_expr, encode(decode(query.payload.to_bytes())))),
+    ]
     node.announce()
     sys.stdin.read()  # until the benchmark closes our stdin
-    raw.undeclare()
-    read.undeclare()
+    for queryable in queryables:
+        queryable.undeclare()
     node.close()
     session.close()
 
@@ -50,35 +60,40 @@ def percentiles(samples: list[float]) -> str:
     return f"p50 {np.percentile(ms, 50):7.3f} ms   p99 {np.percentile(ms, 99):7.3f} ms   (n={len(ms)})"
 
 
-def measure(client: Client, key: str, request: object, count: int, warmup: int) -> list[float]:
-    for _ in range(warmup):
-        client.call(key, request, timeout_s=10)
-    samples = []
-    for _ in range(count):
-        started = time.perf_counter()
-        client.call(key, request, timeout_s=10)
-        samples.append(time.perf_counter() - started)
-    return samples
+def variants(client: Client, session, key: str, request: object) -> dict:
+    """The calls to time, each a no-argument function making one round trip."""
+    frame = encode(request)
 
-
-def measure_raw(session, payload: bytes, count: int, warmup: int, key: str = RAW_KEY, read: bool = False) -> list[float]:
-    for _ in range(warmup):
-        list(session.get(key, payload=payload, timeout=10))
-    samples = []
-    for _ in range(count):
-        started = time.perf_counter()
-        replies = list(session.get(key, payload=payload, timeout=10))
-        if read:
-            replies[0].ok.payload.to_bytes()
-        samples.append(time.perf_counter() - started)
+    def bare():
+        replies = list(session.get(RAW_KEY, payload=frame, timeout=10))
         assert replies and replies[0].ok is not None
+
+    def read():
+        list(session.get(READ_KEY, payload=frame, timeout=10))[0].ok.payload.to_bytes()
+
+    def codec():
+        decode(list(session.get(CODEC_KEY, payload=encode(request), timeout=10))[0].ok.payload.to_bytes())
+
+    return {"ours": lambda: client.call(key, request, timeout_s=10), "bare": bare, "payloads read": read,
+            "codec": codec}
+
+
+def measure(calls: dict, count: int, warmup: int) -> dict[str, list[float]]:
+    """Round-trip times per variant, the variants taking turns call by call."""
+    samples: dict[str, list[float]] = {name: [] for name in calls}
+    for round_ in range(warmup + count):
+        for name, call in calls.items():
+            started = time.perf_counter()
+            call()
+            if round_ >= warmup:
+                samples[name].append(time.perf_counter() - started)
     return samples
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
-    parser.add_argument("--small", type=int, default=2000, help="small round trips to time")
-    parser.add_argument("--observation", type=int, default=200, help="observation round trips to time")
+    parser.add_argument("--small", type=int, default=2000, help="small round trips to time (per variant)")
+    parser.add_argument("--observation", type=int, default=200, help="observation round trips to time (per variant)")
     parser.add_argument("--serve", metavar="ENDPOINT", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.serve:
@@ -104,14 +119,12 @@ def main() -> int:
         size_mb = (observation["rgb"].nbytes + observation["depth"].nbytes) / 1e6
         for label, request, count, warmup in (("small request      ", small, args.small, 200),
                                               (f"observation {size_mb:.2f} MB", observation, args.observation, 20)):
-            ours = measure(client, key, request, count, warmup)
-            bare = measure_raw(session, encode(request), count, warmup)
-            floor = measure_raw(session, encode(request), count, warmup, READ_KEY, read=True)
-            ratio = np.percentile(ours, 50) / np.percentile(bare, 50)
-            print(f"{label} {percentiles(ours)}")
-            print(f"  bare zenoh get    {percentiles(bare)}   ours / bare p50 = {ratio:.2f}x")
-            print(f"  payloads read     {percentiles(floor)}   ours / that p50 = "
-                  f"{np.percentile(ours, 50) / np.percentile(floor, 50):.2f}x")
+            samples = measure(variants(client, session, key, request), count, warmup)
+            p50 = {name: np.percentile(times, 50) for name, times in samples.items()}
+            print(f"{label} {percentiles(samples['ours'])}")
+            for name in ("bare", "payloads read", "codec"):
+                print(f"  {name:<17} {percentiles(samples[name])}   ours / {name} p50 = {p50['ours'] / p50[name]:.2f}x"
+                      + ("" if name == "bare" else f"   {name} / bare = {p50[name] / p50['bare']:.2f}x"))
     finally:
         client.close()
         assert child.stdin is not None
