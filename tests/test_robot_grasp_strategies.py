@@ -475,3 +475,16 @@ def test_a_saucer_the_image_cuts_off_is_taken_at_the_chord_its_visible_rim_arc_g
     cut = grasp(saucer_chord, depth[:rows], pose, (bbox[0], bbox[1], bbox[2], rows), "saucer", carries=False)
     assert np.linalg.norm(cut.position[:2] - whole.position[:2]) < 0.006
     assert abs(float(cut.rotation[:2, 1] @ whole.rotation[:2, 1])) > 0.99  # the same chord's direction
+
+
+def test_a_lemon_or_bread_lying_on_the_table_is_pinched_higher_than_an_upright_apple():
+    """Pads as deep as an upright fruit's meet a lying body low on its flank and squeeze it out
+    sideways as they close: lemons and rolls of bread are taken higher up, still under their top."""
+    pose = camera_pose()
+    depth, bbox = render(sphere_points(), pose)
+    apple = grasp(top_down_centre, depth, pose, bbox, "apple")
+    for category in ("lemon", "bread"):
+        lying = grasp(top_down_centre, depth, pose, bbox, category)
+        assert lying.position[2] - apple.position[2] > 0.009
+        assert lying.position[2] - 0.025 < lying.top_z - 0.01  # the pads still reach below the top
+        assert np.allclose(lying.position[:2], apple.position[:2])

@@ -2,7 +2,7 @@
 
 * :func:`top_down_centre` (fruit, bread, cutlery, measured): fruit and bread at the centre of
   their cap (the camera sees a fruit's near side only), the pads down to half the object's height
-  unless what the object lies in stands beside it, and then the jaws turned to where the fingers
+  (less for a lemon or a roll of bread lying on its side) unless what the object lies in stands beside it, and then the jaws turned to where the fingers
   come down on the least; cutlery on its own top layer (it often lies on a bowl or plate), the
   fingertips just under its top;
 * :func:`top_down_grip` (fruit, bread, cutlery): fruit and bread at the middle of what is
@@ -37,6 +37,10 @@ SURROUNDINGS_CLEARANCE = 0.004  # fingertips stay this far above what stands aro
 # banana lying on its side higher up
 SURROUNDINGS_MAX_FINGERTIPS = {"apple": 0.035, "orange": 0.035, "pear": 0.035}
 SURROUNDINGS_MAX_FINGERTIPS_DEFAULT = 0.02
+# bodies lying on their side close on nothing when the pads go as deep as for an upright fruit:
+# the fingertips meet the body low on its flank and, closing, squeeze it out sideways; pads this
+# much higher hold it (measured per category, isolated instances)
+LYING_BODY_RAISE = {"lemon": 0.020, "bread": 0.028}
 ROUND_FROM_ABOVE = ("apple", "orange", "pear")  # any jaw direction holds these alike
 JAW_TURNS_DEG = (0.0, 30.0, 60.0, 90.0, 120.0, 150.0)  # the jaw directions tried for them
 JAW_TURN_TIE = 0.003  # m: a turn must find the fingers' path this much lower to be taken
@@ -65,7 +69,7 @@ def top_down_centre(view: GraspView) -> list[GraspCandidate]:
                 measure = top_layer
         z = max(low_tcp, measure.top - CUTLERY_FINGERTIP_DEPTH + PAD_HALF_LENGTH)
     else:
-        z = max(low_tcp, measure.top - min(height / 2, PAD_HALF_LENGTH))
+        z = max(low_tcp, measure.top - min(height / 2, PAD_HALF_LENGTH)) + LYING_BODY_RAISE.get(category, 0.0)
         # the camera sees a fruit's near side only, so the visible points' extents lie towards the
         # camera; the top of a round object is straight above its middle
         cap = measure.points[measure.points[:, 2] > measure.top - TOP_CAP]
