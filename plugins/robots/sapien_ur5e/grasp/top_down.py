@@ -2,9 +2,9 @@
 
 * :func:`top_down_centre` (fruit, bread, cutlery, measured): fruit and bread at the centre of
   their cap (the camera sees a fruit's near side only), the pads down to half the object's height
-  (less for a lemon or a roll of bread lying on its side) unless what the object lies in stands beside it, and then the jaws turned to where the fingers
-  come down on the least; cutlery on its own top layer (it often lies on a bowl or plate), the
-  fingertips just under its top;
+  (less for a lemon or a roll of bread lying on its side) unless what the object lies in stands
+  beside it, and then the jaws turned to where the fingers come down on the least; cutlery on
+  its own top layer (it often lies on a bowl or plate), the fingertips just under its top;
 * :func:`top_down_grip` (fruit, bread, cutlery): fruit and bread at the middle of what is
   visible, at half their height; cutlery at the best grip along a raised utensil
   (:func:`.utensil.utensil_grip`), else at its volume's centroid with the fingertips at the
