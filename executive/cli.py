@@ -210,6 +210,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="publish the running tree to Groot2 / btview on PORT and PORT+1 (host default 127.0.0.1)")
     p.add_argument("--btlog", type=Path, default=None,
                    help="write BT.CPP's .btlog replay file here (default with --out: OUT/tree.btlog)")
+    p.add_argument("--one-process", action="store_true",
+                   help="start every embedded plugin in this process (by default one that is slow to start, "
+                        "the learned perception, starts in a process of its own beside the others, reached "
+                        "over a Unix socket only this user can open)")
     add_bus_arguments(p)
     p.set_defaults(func=cmd_run, uses_bus=True)
 
@@ -239,6 +243,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--option", "-o", action="append", metavar="KEY=VALUE", help="plugin option")
     p.add_argument("--peer", action="append", metavar="KIND=NAME",
                    help="the plugin of KIND this one calls, e.g. robot=sapien_ur5e (default: each kind's default plugin)")
+    p.add_argument("--until-stdin-closes", action="store_true",
+                   help="also stop when standard input closes (for a parent process that starts this one)")
     add_bus_arguments(p)
     p.set_defaults(func=cmd_serve, uses_bus=True)
 

@@ -13,7 +13,10 @@
   (the oracle perception asks the robot's ground-truth channel).
 * :class:`PluginSet` starts the embedded plugins of ``executive run``.  They and the executive
   share one private zenoh session with no endpoint (every call still goes through zenoh, but
-  nothing outside the process can reach it).  Only with ``--remote`` is a network session opened,
+  nothing outside the process can reach it).  A plugin whose start is long and its own
+  (:attr:`Plugin.START_APART`, a model to load) is served by a child process instead
+  (:class:`ApartPlugin`), joined to that session over an owner-only Unix socket, so that it
+  starts on another core while the others start here.  Only with ``--remote`` is a network session opened,
   on the endpoints the user gives; an embedded plugin joins it only when a remote plugin calls it
   (:attr:`Plugin.PEER_KINDS`) or ``--expose`` asks, and every call is routed to the session
   where its kind lives.  Its :class:`~.outages.NodeMonitor` records the plugin nodes' outages
@@ -25,7 +28,10 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import json
+import shutil
 import signal
+import subprocess
 import sys
 import threading
 import time
@@ -39,7 +45,8 @@ from .bus.claim import Claim
 from .bus.keys import DEFAULT_NAMESPACE, DEFAULT_PREFIX, alive_key, service_key
 from .bus.node import NodeServer
 from .bus.rpc import DEFAULT_MAX_REQUEST_BYTES, CallResult, Client, PendingCall
-from .bus.session import bus_options_from_args, network_config, open_private_session, open_session_from_args
+from .bus.session import (bus_options_from_args, network_config, open_private_session, open_session_from_args,
+                          owner_only_socket)
 from .messages import MessageError
 from .outages import NodeMonitor
 from .plugins import (DEFAULT_PLUGINS, KINDS, VERBS, PeerCalls, Plugin, PluginError, load_plugin, plugin_class,
@@ -202,7 +209,11 @@ class PluginCalls(PeerCalls):
 
     def call_async(self, kind: str, verb: str, *args: Any, timeout_s: float = 30.0) -> PendingPluginCall:
         spec = self._verb(kind, verb)
-        request = spec.encode_request(*args)
+        return self.send(kind, verb, spec.encode_request(*args), timeout_s)
+
+    def send(self, kind: str, verb: str, request: Any, timeout_s: float = 30.0) -> PendingPluginCall:
+        """:meth:`call_async` with the request already encoded (``VERBS[kind][verb].encode_request``)."""
+        spec = self._verb(kind, verb)
         return PendingPluginCall(self.client_for(kind).call_async(self.key(kind, verb), request, timeout_s), spec)
 
     def call(self, kind: str, verb: str, *args: Any, timeout_s: float = 30.0) -> Any:
@@ -235,6 +246,64 @@ def _peer_kinds(kind: str, name: str) -> tuple[str, ...]:
         return ()
 
 
+class ApartPlugin:
+    """One embedded plugin served by an ``executive serve`` child process of the run, connected
+    to the run's private session over its owner-only Unix socket ``endpoint``.
+
+    The child's output goes to ``<directory>/<kind>.log``.  It ends with the run: :meth:`stop`
+    at the run's close, and by itself should the run's process die (its stdin, a pipe from the
+    run, closes: ``executive serve --until-stdin-closes``).  It has its own process group, so a
+    Ctrl-C at the terminal reaches the run, which halts the tree first.
+    """
+
+    def __init__(self, kind: str, name: str, options: Mapping[str, Any], endpoint: str, directory: str,
+                 namespace: str, prefix: str, limits: RequestLimits, peers: Mapping[str, str]):
+        self.kind, self.name = kind, name
+        self.privileged = plugin_class(kind, name).PRIVILEGED
+        self.log_path = Path(directory) / f"{kind}.log"
+        spec = name if ":" in name else f"{kind}.{name}"
+        argv = [sys.executable, "-m", "executive.cli", "serve", spec, "--connect", endpoint,
+                "--namespace", namespace, "--prefix", prefix, "--until-stdin-closes",
+                "--max-request-mib", repr(limits.max_request_bytes / (1024 * 1024)),
+                "--max-objects", str(limits.max_objects)]
+        for key, value in options.items():
+            argv += ["--option", f"{key}={json.dumps(value)}"]
+        for peer_kind, peer_name in peers.items():
+            if peer_kind != kind:
+                argv += ["--peer", f"{peer_kind}={peer_name}"]
+        with self.log_path.open("w") as log:
+            self.process = subprocess.Popen(argv, stdin=subprocess.PIPE, stdout=log, stderr=subprocess.STDOUT,
+                                            start_new_session=True)
+
+    def failure(self) -> str | None:
+        """Why the child exited (its last line of output), or None while it runs."""
+        code = self.process.poll()
+        if code is None:
+            return None
+        lines = [line for line in self.log_path.read_text(errors="replace").splitlines() if line.strip()]
+        last = lines[-1].strip() if lines else "no output"
+        return f"{self.kind} plugin {self.name!r}, started in a process of its own, exited with code {code}: {last}"
+
+    def ask_to_stop(self) -> None:
+        """Close the child's stdin: it stops serving and exits."""
+        if self.process.stdin is not None and not self.process.stdin.closed:
+            with contextlib.suppress(OSError):
+                self.process.stdin.close()
+
+    def stop(self, timeout_s: float = 1.0) -> None:
+        """Wait ``timeout_s`` for the child asked to stop, then terminate it (and kill it if need be)."""
+        self.ask_to_stop()
+        for end in (None, self.process.terminate, self.process.kill):
+            if end is not None:
+                with contextlib.suppress(OSError):
+                    end()
+            try:
+                self.process.wait(timeout_s)
+                return
+            except subprocess.TimeoutExpired:
+                continue
+
+
 class PluginSet:
     """The plugins of one run: embedded ones started here, remote ones found on the bus.
 
@@ -243,8 +312,14 @@ class PluginSet:
 
     def __init__(self, calls: PluginCalls, hosts: list[PluginHost], sessions: list[zenoh.Session],
                  plugins: list[Plugin], public_kinds: Iterable[str] = (), networked: bool = False,
-                 nodes: NodeMonitor | None = None, node_wait_s: float = NODE_WAIT_S):
+                 nodes: NodeMonitor | None = None, node_wait_s: float = NODE_WAIT_S,
+                 apart: Iterable[ApartPlugin] = (), socket_dir: str | None = None):
         self.calls = calls
+        self.apart = list(apart)  # embedded plugins served by child processes
+        self._socket_dir = socket_dir  # the owner-only directory of their Unix socket
+        # children whose node is not up yet: a call for their kind waits for it (_CallOnceUp)
+        self._starting = {child.kind: child for child in self.apart}
+        self._starting_lock = threading.Lock()
         # the plugin nodes' outages since the run began (the recovery nodes and the report read it)
         self.nodes = nodes
         self.node_wait_s = node_wait_s  # how long a recovery node waits for a node to come back
@@ -266,14 +341,17 @@ class PluginSet:
               bus_args: argparse.Namespace | None = None,
               instances: Mapping[str, Plugin] | None = None,
               node_wait_s: float = NODE_WAIT_S, report_dir: Path | None = None,
-              expose: Iterable[str] = ()) -> "PluginSet":
+              expose: Iterable[str] = (), apart: bool = False) -> "PluginSet":
         """Start every plugin in ``names`` except the ``remote`` kinds.
 
         ``instances`` gives ready-made plugin objects by kind (embedding code and tests); the
         others are loaded by entry-point name with ``options[kind]``.  ``report_dir`` is handed
-        to every embedded plugin (:meth:`Plugin.set_report_dir`).  Embedded plugins are private
+        to every plugin built here (:meth:`Plugin.set_report_dir`).  Embedded plugins are private
         unless a remote plugin calls their kind or ``expose`` names it; remote ones, and exposed
-        ones, live on a network session opened on ``bus_args``'s explicit endpoints.
+        ones, live on a network session opened on ``bus_args``'s explicit endpoints.  With
+        ``apart``, a private plugin whose class says :attr:`Plugin.START_APART` is started first,
+        in a child process (:class:`ApartPlugin`; not under a ``--zenoh-config``, whose links and
+        access rules would not admit the socket), and the others load meanwhile.
         """
         wanted = [k for k in KINDS if k in names]
         remote = {k for k in remote if k in names}
@@ -293,12 +371,22 @@ class PluginSet:
         sessions: list[zenoh.Session] = []
         plugins: list[Plugin] = []
         hosts: list[PluginHost] = []
+        children: list[ApartPlugin] = []
         calls = None
+        socket_dir = endpoint = None
+        limits = RequestLimits.from_args(bus_args)
         try:
+            apart_kinds = [k for k in private if apart and k not in instances and not bus.get("config_file")
+                           and plugin_class(k, names[k]).START_APART]
+            if apart_kinds:
+                socket_dir, endpoint = owner_only_socket("executive-run-")
             private_session = network_session = None
             if private:
-                private_session = open_private_session(bus.get("config_file"))
+                private_session = open_private_session(bus.get("config_file"), [endpoint] if endpoint else ())
                 sessions.append(private_session)
+            for kind in apart_kinds:  # first: they start while the others load here
+                children.append(ApartPlugin(kind, names[kind], options.get(kind, {}), endpoint, socket_dir,
+                                            namespace, prefix, limits, names))
             if remote or public:
                 why = f"--remote {','.join(sorted(remote))}" if remote else f"--expose {','.join(public)}"
                 network_session = zenoh.open(network_config(why, **bus))
@@ -308,6 +396,8 @@ class PluginSet:
             routes = {k: (private_client if k in private else network_client) for k in wanted}
             calls = PluginCalls(private_client or network_client, names, namespace, prefix, routes)  # type: ignore[arg-type]
             for kind in embedded:
+                if kind in apart_kinds:
+                    continue
                 plugin = instances.get(kind) or load_plugin(kind, names[kind], **options.get(kind, {}))
                 plugin.NAME = plugin_node_name(names[kind])
                 plugins.append(plugin)
@@ -315,35 +405,63 @@ class PluginSet:
                 if report_dir is not None:
                     plugin.set_report_dir(Path(report_dir))
                 session = private_session if kind in private else network_session
-                hosts.append(PluginHost(plugin, session, namespace, prefix, RequestLimits.from_args(bus_args)))
-            missing = calls.wait_for_nodes(wanted, node_wait_s)
+                hosts.append(PluginHost(plugin, session, namespace, prefix, limits))
+            for child in children:  # a bad option fails at once; the load itself is not waited for
+                if child.failure() is not None:
+                    raise PluginError(child.failure())
+            missing = calls.wait_for_nodes([k for k in wanted if k not in apart_kinds], node_wait_s)
             if missing:
                 where = ", ".join(f"{k} '{calls.names[k]}'" for k in missing)
                 raise PluginError(f"no bus node for {where} after {node_wait_s:.0f} s "
                                   f"(is `executive serve` running with the same --namespace and endpoints?)")
             nodes = NodeMonitor(calls, wanted)
         except BaseException:
-            cls(calls, hosts, sessions, plugins).close()  # type: ignore[arg-type]
+            cls(calls, hosts, sessions, plugins, apart=children, socket_dir=socket_dir).close()  # type: ignore[arg-type]
             raise
-        return cls(calls, hosts, sessions, plugins, public, network_session is not None, nodes, node_wait_s)
+        return cls(calls, hosts, sessions, plugins, public, network_session is not None, nodes, node_wait_s,
+                   children, socket_dir)
 
     @property
     def privileged_kinds(self) -> list[str]:
         """Embedded plugins that read ground truth (remote ones cannot be vouched for)."""
-        return [p.KIND for p in self._plugins if p.PRIVILEGED]
+        return [p.KIND for p in self._plugins if p.PRIVILEGED] + [c.kind for c in self.apart if c.privileged]
 
     # PluginCalls interface, delegated
     @property
     def names(self) -> Mapping[str, str]:
         return self.calls.names
 
-    def call_async(self, kind: str, verb: str, *args: Any, timeout_s: float = 30.0) -> PendingPluginCall:
+    def call_async(self, kind: str, verb: str, *args: Any,
+                   timeout_s: float = 30.0) -> "PendingPluginCall | _CallOnceUp":
+        child = self._still_starting(kind)
+        if child is not None:
+            return _CallOnceUp(self.calls, child, self.node_wait_s, verb, args, timeout_s)
         return self.calls.call_async(kind, verb, *args, timeout_s=timeout_s)
 
     def call(self, kind: str, verb: str, *args: Any, timeout_s: float = 30.0) -> Any:
-        return self.calls.call(kind, verb, *args, timeout_s=timeout_s)
+        outcome = self.call_async(kind, verb, *args, timeout_s=timeout_s).wait()
+        assert outcome is not None
+        if not outcome.ok:
+            raise PluginCallError(f"{kind}/{verb}: {outcome.error}")
+        return outcome.value
+
+    def _still_starting(self, kind: str) -> "ApartPlugin | None":
+        """The child process serving ``kind`` while its node is not up yet, else None."""
+        with self._starting_lock:
+            child = self._starting.get(kind)
+            if child is not None and not self.calls.wait_for_nodes([kind], 0.0):
+                del self._starting[kind]
+                child = None
+            return child
+
+    def child_failure(self) -> str | None:
+        """Why a child process serving a plugin of this run exited, if one did (nobody restarts
+        it, so the run cannot go on)."""
+        return next((why for why in (child.failure() for child in self.apart) if why is not None), None)
 
     def close(self) -> None:
+        for child in self.apart:  # they stop while the rest closes
+            child.ask_to_stop()
         if self.nodes is not None:
             self.nodes.close()
         for host in self._hosts:
@@ -353,13 +471,81 @@ class PluginSet:
                 client.close()
         for plugin in self._plugins:
             plugin.close()
+        for child in self.apart:
+            child.stop()
         _close_sessions(self._sessions, self.session_close_wait_s)
+        if self._socket_dir is not None:
+            shutil.rmtree(self._socket_dir, ignore_errors=True)
 
     def __enter__(self) -> "PluginSet":
         return self
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+class _CallOnceUp:
+    """A call to a plugin whose child process is still starting, made as soon as its node is up
+    (the interface of :class:`PendingPluginCall`): the tree goes on meanwhile, a robot reset
+    runs beside the model's load.  It fails with the child's own words if the child exits, and
+    after ``wait_s`` if the node never comes up."""
+
+    def __init__(self, calls: PluginCalls, child: ApartPlugin, wait_s: float, verb: str, args: tuple,
+                 timeout_s: float):
+        # an unknown verb or a bad argument fails now, in the caller, as for any call
+        request = calls._verb(child.kind, verb).encode_request(*args)
+        self._lock = threading.Lock()
+        self._done = threading.Event()
+        self._outcome: Outcome | None = None
+        self._pending: PendingPluginCall | None = None
+        self._cancelled = False
+        threading.Thread(target=self._run, args=(calls, child, wait_s, verb, request, timeout_s), daemon=True,
+                         name=f"{child.kind} call once up").start()
+
+    def _run(self, calls: PluginCalls, child: ApartPlugin, wait_s: float, verb: str, request: Any,
+             timeout_s: float) -> None:
+        try:
+            self._wait_and_call(calls, child, wait_s, verb, request, timeout_s)
+        except Exception as exc:  # a caller waiting on this call must hear of it
+            self._finish(Outcome(ok=False, error=f"{type(exc).__name__}: {exc}", kind="remote_error"))
+
+    def _wait_and_call(self, calls: PluginCalls, child: ApartPlugin, wait_s: float, verb: str, request: Any,
+                       timeout_s: float) -> None:
+        deadline = time.monotonic() + wait_s
+        while True:
+            with self._lock:
+                if self._cancelled:
+                    return self._finish(Outcome(ok=False, error="cancelled", kind="cancelled"))
+            why = child.failure()
+            if why is not None:
+                return self._finish(Outcome(ok=False, error=why, kind="node_lost"))
+            if not calls.wait_for_nodes([child.kind], 0.1):
+                break
+            if time.monotonic() >= deadline:
+                return self._finish(Outcome(ok=False, error=f"the {child.kind} node did not start within {wait_s:g} s "
+                                                            f"(its output: {child.log_path})", kind="timeout"))
+        with self._lock:
+            self._pending = calls.send(child.kind, verb, request, timeout_s)
+            if self._cancelled:
+                self._pending.cancel()
+        self._finish(self._pending.wait())
+
+    def _finish(self, outcome: Outcome | None) -> None:
+        self._outcome = outcome
+        self._done.set()
+
+    def poll(self) -> Outcome | None:
+        return self._outcome if self._done.is_set() else None
+
+    def wait(self, timeout_s: float | None = None) -> Outcome | None:
+        self._done.wait(timeout_s)
+        return self.poll()
+
+    def cancel(self) -> None:
+        with self._lock:
+            self._cancelled = True
+            if self._pending is not None:
+                self._pending.cancel()
 
 
 def _close_one(session: zenoh.Session) -> None:
@@ -400,10 +586,13 @@ def serve_forever(kind: str, name: str, options: Mapping[str, Any], args: argpar
     peer_names.update(peers or {})
     plugin = load_plugin(kind, name, **options)
     peer_names[kind] = plugin.NAME
+    plugin.warm_up()  # before the node is announced: its first call is then as fast as the next
     session = open_session_from_args(args)
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
+    if getattr(args, "until_stdin_closes", False):  # started by a run: end with it, even if it was killed
+        threading.Thread(target=lambda: (sys.stdin.read(), stop.set()), daemon=True).start()
     host = None
     try:
         # a served plugin that needs peers finds them on the same bus, by --peer or default names

@@ -52,6 +52,8 @@ class NodeMonitor:
     def _changed(self, kind: str, alive: bool) -> None:  # a zenoh thread: record only
         at = time.monotonic()
         with self._lock:
+            if alive and kind not in self._open:
+                return  # a node that was still starting (Plugin.START_APART) came up: no comeback
             self._events.append({"at": at, "kind": kind, "node": self._names.get(kind, ""),
                                  "event": "back" if alive else "lost"})
             if not alive:

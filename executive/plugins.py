@@ -76,6 +76,10 @@ class Plugin(ABC):
     # call (docs/protocol.md, Runs); None: anyone may call anything.
     CLAIM_VERB: ClassVar[str | None] = None
     CLAIMED_VERBS: ClassVar[tuple[str, ...]] = ()
+    # True for a plugin whose start is long and shares nothing with the other plugins' (loading
+    # a model): `executive run` starts it in a process of its own, so that it loads on another
+    # core while the others start (docs/design.md 4.4).
+    START_APART: ClassVar[bool] = False
 
     def __init__(self, **options: Any):
         if options:
@@ -87,6 +91,10 @@ class Plugin(ABC):
         The oracle perception, for instance, asks the robot's ground-truth channel.  Most
         plugins need no peers and ignore this.
         """
+
+    def warm_up(self) -> None:
+        """Called once by a process that serves this plugin, before it announces itself: do
+        here what would otherwise slow the first call (a model's first pass).  Default: nothing."""
 
     def set_report_dir(self, path: Path) -> None:
         """Where the run's report goes (``executive run --out``); a plugin may add its own

@@ -255,7 +255,8 @@ def run_tree(args: argparse.Namespace) -> int:
         raise RunError(f"--expose {', '.join(sorted(remote & expose))}: that kind is --remote, not embedded")
     report = RunReport(args.out)
     with PluginSet.start(names, remote=remote, options=_plugin_options(args), bus_args=args,
-                         report_dir=args.out, expose=expose) as plugins:
+                         report_dir=args.out, expose=expose,
+                         apart=not getattr(args, "one_process", False)) as plugins:
         tree = load_tree(str(tree_path), registry, context={"plugins": plugins}, inputs=inputs,
                          status_listener=report.status_change)
         report.tree = tree
@@ -277,22 +278,25 @@ def run_tree(args: argparse.Namespace) -> int:
         stop = _StopSignals()
         try:
             with stop:
-                status = tree.tick_while_running(args.tick_period, timeout_s=args.timeout, should_stop=stop.is_set)
+                # a plugin's child process that exited (nobody restarts it) ends the run too
+                status = tree.tick_while_running(args.tick_period, timeout_s=args.timeout,
+                                                 should_stop=lambda: stop.is_set() or plugins.child_failure() is not None)
         finally:
             for monitor in monitors:
                 monitor.close()
-        if stop.received:
+        crashed = None if stop.received else plugins.child_failure()
+        if stop.received or crashed:
             plugins.close_timeout_s = 2.0  # do not wait for a motion the tree has halted
         summary = {
             "tree": str(tree_path),
-            "status": f"INTERRUPTED ({stop.received})" if stop.received else status.name,
+            "status": f"INTERRUPTED ({stop.received})" if stop.received else "ERROR" if crashed else status.name,
             "ticks": tree.tick_count,
             "wall_s": round(time.monotonic() - report.started, 3),
             "grasps": tree.blackboard.get("grasps", None),
             "grasp_seconds": round(report.grasp_seconds, 3),
             "done": tree.blackboard.get("done", None),
             "privileged_plugins": privileged,
-            "failures": [f"{node}: {reason}" for node, reason in tree.failures],
+            "failures": [f"{node}: {reason}" for node, reason in tree.failures] + ([crashed] if crashed else []),
             "outages": report.outages(),  # plugin nodes that went away (and came back) during the run
             "plugins": dict(names),
         }
@@ -302,6 +306,9 @@ def run_tree(args: argparse.Namespace) -> int:
         where = f"; report in {args.out}" if args.out is not None else ""
         print(f"error: interrupted by {stop.received}: the tree was halted{where}", file=sys.stderr)
         return 128 + int(getattr(signal, stop.received))
+    if crashed:
+        print(f"error: {crashed}", file=sys.stderr)
+        return 1
     if status is not Status.SUCCESS:
         last = summary["failures"][-1] if summary["failures"] else f"the tree returned {status.name}"
         print(f"error: task failed: {last}", file=sys.stderr)

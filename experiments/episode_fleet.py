@@ -34,7 +34,7 @@ from typing import Any
 
 from executive.bus import Client, LivelinessWatcher, NodeServer, alive_pattern, service_key
 from executive.bus.rpc import ErrorKind
-from executive.bus.session import BusConfigError, add_bus_arguments, build_config, network_config
+from executive.bus.session import BusConfigError, add_bus_arguments, build_config, network_config, owner_only_socket
 from executive.plugins import Command
 
 from .episode_outcomes import write_table3
@@ -266,8 +266,7 @@ class LocalWorkers:
     a fresh directory that only this user may enter; their logs go to ``log_dir``."""
 
     def __init__(self, count: int, log_dir: Path, namespace: str, prefix: str) -> None:
-        self.directory = tempfile.mkdtemp(prefix="executive-fleet-")  # mode 0700
-        self.endpoint = f"unixsock-stream/{self.directory}/bus.sock"
+        self.directory, self.endpoint = owner_only_socket("executive-fleet-")
         self.count, self.log_dir, self.namespace, self.prefix = count, log_dir, namespace, prefix
         self.processes: list[subprocess.Popen] = []
 

@@ -27,7 +27,9 @@ are relative to that file, so a folder written by ``executive keys`` can be copi
 
 Private mode (``executive run``): :func:`open_private_session` opens a session with no endpoint
 at all, which answers its own queries and sees its own liveliness tokens; the embedded plugins
-and the executive share it, and nothing outside the process can reach it.
+and the executive share it, and nothing outside the process can reach it.  A plugin that starts
+in a process of its own (``Plugin.START_APART``) joins it over a Unix socket in a fresh directory
+only the user may enter (:func:`owner_only_socket`); that socket is the session's one endpoint.
 
 Loopback mode (tests, benchmarks): :func:`open_embedded_session` listens on a free loopback port
 only and returns the endpoint so that child processes can ``connect`` to it; parallel test runs
@@ -41,6 +43,7 @@ import json
 import os
 import re
 import socket
+import tempfile
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
@@ -57,6 +60,7 @@ __all__ = [
     "network_config",
     "open_embedded_session",
     "open_private_session",
+    "owner_only_socket",
     "open_session",
     "open_session_from_args",
 ]
@@ -247,20 +251,34 @@ def network_config(why: str, listen: Sequence[str] | None = None, connect: Seque
     return build_config(listen, connect, config_file, lease_ms=lease_ms)
 
 
-def private_config(config_file: str | None = None) -> zenoh.Config:
+def private_config(config_file: str | None = None, listen: Sequence[str] = ()) -> zenoh.Config:
     """The config of :func:`open_private_session`: the user's file, if any, with every endpoint,
     scouting and gossip taken out, so its other settings (authentication, access control, TLS
-    files) still apply and still load, but no link can ever be made."""
-    config = build_config(listen=[], connect=[], config_file=config_file)
+    files) still apply and still load, but no link can be made except to ``listen``, Unix
+    sockets only (:func:`owner_only_socket`)."""
+    for endpoint in listen:
+        if not endpoint.startswith("unixsock-stream/"):
+            raise BusConfigError(f"a private session listens on Unix sockets only, not on {endpoint}")
+    config = build_config(listen=list(listen), connect=[], config_file=config_file)
     for key, value in (("mode", "peer"), ("scouting/multicast/enabled", False), ("scouting/gossip/enabled", False)):
         config.insert_json5(key, json.dumps(value))
     return config
 
 
-def open_private_session(config_file: str | None = None) -> zenoh.Session:
+def open_private_session(config_file: str | None = None, listen: Sequence[str] = ()) -> zenoh.Session:
     """A session with no listen and no connect endpoint: it answers its own queries and sees its
-    own liveliness tokens, and binds no socket, so nothing outside this process can reach it."""
-    return zenoh.open(private_config(config_file))
+    own liveliness tokens, and binds no socket, so nothing outside this process can reach it.
+    ``listen``: Unix-socket endpoints in :func:`owner_only_socket` directories, for child
+    processes of this run."""
+    return zenoh.open(private_config(config_file, listen))
+
+
+def owner_only_socket(prefix: str = "executive-") -> tuple[str, str]:
+    """A fresh directory that only this user may enter (mode 0700) and a zenoh Unix-socket
+    endpoint in it: a link between the processes of one run that no other user can open.
+    The caller removes the directory when done."""
+    directory = tempfile.mkdtemp(prefix=prefix)
+    return directory, f"unixsock-stream/{directory}/bus.sock"
 
 
 def open_embedded_session(lease_ms: int | None = None, attempts: int = 5) -> tuple[zenoh.Session, str]:

@@ -151,3 +151,9 @@ class TaskPlanner(LeafFirstPlanner):
             raise PluginError("no task begun: call begin_task first")
         time.sleep(self.delay_s)
         return super().plan(scene, targets)
+
+
+class ApartGroundTruthPerception(GroundTruthPerception):
+    """GroundTruthPerception that a run starts in a process of its own (``Plugin.START_APART``)."""
+
+    START_APART = True

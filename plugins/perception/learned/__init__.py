@@ -10,5 +10,6 @@ The shared parts of the ``vmrn``, ``ggnn_vmrn`` and ``hsrn`` perception plugins:
 * :mod:`.dataset`: the generated split (COCO + scene graph + 5-class pair matrix) as a torch dataset.
 * :mod:`.training`: resumable, deterministic training of the detector and of the heads.
 * :mod:`.metrics`: VMRN's relation metrics (OR, OP, IA) and mAP through pycocotools.
+* :mod:`.model`: the detector and one head, image -> SceneGraph (everything that needs torch).
 * :mod:`.plugin`: the three perception plugins, reading the shipped weights in ``weights/``.
 """

@@ -19,18 +19,12 @@ least confident and skipping any edge that would close a support cycle.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import ClassVar
 
 import numpy as np
-import torch
-from torchvision.ops import nms
 
-from executive.messages import PAIR_CLASSES, Observation, PairProbs, Relation, SceneGraph, SceneObject
+from executive.messages import PAIR_CLASSES, Observation, Relation, SceneGraph
 from executive.plugins import PerceptionPlugin, PluginError
-
-from .detector import detect_with_features, load_detector
-from .heads import RelationHead, symmetric_probs
-from .weights import WEIGHTS_DIR, load_weights
 
 __all__ = ["LearnedPerception", "VmrnPerception", "GgnnVmrnPerception", "HsrnPerception", "LEARNED_PLUGINS",
            "to_five_classes", "most_likely_relations", "on_the_robot"]
@@ -95,81 +89,51 @@ def _check_image(rgb: Any) -> np.ndarray:
 
 
 class LearnedPerception(PerceptionPlugin):
-    """Detector + relation head from weight files; options ``weights_dir``, ``score_threshold``, ``threads``."""
+    """Detector + relation head from weight files; options ``weights_dir``, ``score_threshold``, ``threads``.
+
+    The model itself (:class:`.model.LearnedModel`, torch) loads when the plugin is built, not
+    when this module is imported: a run reads the class (``START_APART``) without paying for it.
+    """
 
     HEAD: ClassVar[str] = ""
     READS_STABILITY: ClassVar[bool] = False
+    # loading torchvision and the weights takes seconds and needs nothing of the robot's start
+    START_APART = True
 
     def __init__(self, weights_dir: str | None = None, score_threshold: float = 0.5, threads: int = 2):
-        folder = Path(weights_dir) if weights_dir else WEIGHTS_DIR
         if not 0.0 < float(score_threshold) < 1.0:
             raise PluginError(f"score_threshold must lie in (0, 1), got {score_threshold}")
         self.score_threshold = float(score_threshold)
         self.threads = int(threads)
-        try:
-            self.detector, self.detector_meta = load_detector(folder / "detector.pt")
-            head_meta, state = load_weights(folder / f"{self.HEAD}.pt")
-        except (FileNotFoundError, ValueError) as exc:
-            raise PluginError(f"{self.HEAD}: {exc} (train it with `executive train perception`)") from None
-        if head_meta.get("head") != self.HEAD:
-            raise PluginError(f"{folder / f'{self.HEAD}.pt'} holds the {head_meta.get('head')!r} head, not {self.HEAD!r}")
-        self.head = RelationHead(self.HEAD, channels=head_meta["channels"], num_classes=head_meta["num_classes"])
-        self.head.load_state_dict(state)
-        self.head.eval()
-        self.classes = tuple(head_meta["classes"])
-        # the head trained with class weights w (rare relations up-weighted); subtracting log w
-        # from its logits gives back probabilities calibrated to how often each relation occurs
-        self.log_class_weights = torch.log(torch.tensor(head_meta.get("class_weights", [1.0] * len(self.classes))))
-        self.categories = list(self.detector_meta["categories"])
+        from .model import LearnedModel
+
+        self.model = LearnedModel(self.HEAD, Path(weights_dir) if weights_dir else None, self.threads)
+        self.categories = self.model.categories
+        self.detector_meta = self.model.detector_meta
 
     def perceive(self, observation: Observation) -> SceneGraph:
         return self.relations(*self.detect(observation.rgb), robot_mask=observation.robot_mask)
 
-    @torch.no_grad()
+    def warm_up(self) -> None:
+        """One pass on a blank 640 x 480 frame (the detector resizes every frame to the same input
+        size): torch's first pass sets up its kernels."""
+        self.perceive_image(np.zeros((480, 640, 3), dtype=np.uint8))
+
     def perceive_image(self, rgb: np.ndarray) -> SceneGraph:
         """Objects and relations in one RGB image (H, W, 3), uint8 or float in [0, 1]."""
         return self.relations(*self.detect(rgb))
 
-    @torch.no_grad()
     def detect(self, rgb: np.ndarray):
         """The detector's pass: ``(features, resized size, scale, raw detections)`` (scores from 0.05)."""
-        rgb = _check_image(rgb)
-        torch.set_num_threads(self.threads)
-        # a frame decoded from the bus is a read-only view of the received bytes: torch wants its own
-        pixels = np.ascontiguousarray(rgb) if rgb.flags.writeable else np.array(rgb)
-        image = torch.from_numpy(pixels).permute(2, 0, 1).float() / 255.0
-        features, sizes, scales, found = detect_with_features(self.detector, [image])
-        return features, tuple(sizes[0]), scales[0], found[0]
+        return self.model.detect(_check_image(rgb))
 
-    @torch.no_grad()
     def relations(self, features: dict, size: tuple[int, int], scale: tuple[float, float], found: dict,
                   score_threshold: float | None = None, robot_mask: np.ndarray | None = None) -> SceneGraph:
         """The SceneGraph of one detector pass: kept detections (from ``score_threshold``, default the
         plugin's; none mostly on the robot's own pixels, ``robot_mask``), the head's pair
         probabilities, the SRT."""
-        keep = found["scores"] >= (self.score_threshold if score_threshold is None else score_threshold)
-        boxes, labels, scores = found["boxes"][keep], found["labels"][keep], found["scores"][keep]
-        # one object, one label: torchvision keeps per-class boxes, a second class on the same box is dropped
-        keep = nms(boxes, scores, 0.7)
-        keep = keep[torch.argsort(keep)]
-        if robot_mask is not None:
-            keep = keep[[not on_the_robot(boxes[k].tolist(), robot_mask) for k in keep.tolist()]]
-        boxes, labels, scores = boxes[keep], labels[keep], scores[keep]
-        n = len(boxes)
-        sx, sy = scale
-        resized = boxes / boxes.new_tensor([sx, sy, sx, sy])
-        logits, pairs = self.head(features, resized, labels, size)
-        logits = logits - self.log_class_weights
-        probs = to_five_classes(symmetric_probs(logits, pairs, n).numpy().astype(np.float64), self.classes)
-        probs = probs / probs.sum(axis=2, keepdims=True)
-        ids = list(range(n))
-        objects = tuple(
-            SceneObject(id=k, category=self.categories[int(labels[k])], score=round(float(scores[k]), 4),
-                        bbox=tuple(round(float(v), 1) for v in boxes[k]))
-            for k in ids
-        )
-        return SceneGraph(objects=objects, relations=tuple(most_likely_relations(probs, ids)),
-                          pair_probs=PairProbs(probs=probs))
+        threshold = self.score_threshold if score_threshold is None else score_threshold
+        return self.model.relations(features, size, scale, found, threshold, robot_mask)
 
 
 def on_the_robot(box: list[float], robot_mask: np.ndarray, share: float = ROBOT_SHARE) -> bool:
