@@ -5,7 +5,7 @@ run's tree log: the wall time from the process start to the first Plan's success
 ResetRobot and Observe, and each later step's wall time (one Observe -> Plan -> ExecuteGrasp
 cycle).  Prints the figures; the target is the first plan within 5 s on an idle 2-core machine.
 
-    .venv/bin/python benchmarks/time_to_first_plan.py --seed 0 [--perception oracle]
+    .venv/bin/python benchmarks/time_to_first_plan.py --seed 0 [--perception oracle] [--one-process]
 """
 
 from __future__ import annotations
@@ -30,11 +30,14 @@ def main() -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--perception", default=None, help="default: the main job's (executive run's default)")
     parser.add_argument("--tree", default="trees/clear_table.xml")
+    parser.add_argument("--one-process", action="store_true",
+                        help="every plugin in the run's process (the baseline of the perception's own process)")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "run"
         started = time.monotonic()
-        chosen = [] if args.perception is None else ["--perception", args.perception]
+        chosen = ([] if args.perception is None else ["--perception", args.perception]) + \
+            (["--one-process"] if args.one_process else [])
         run = subprocess.run([sys.executable, "-m", "executive.cli", "run", args.tree, "--seed", str(args.seed),
                               *chosen, "--out", str(out)],
                              cwd=REPO, capture_output=True, text=True, timeout=900)
@@ -49,8 +52,9 @@ def main() -> int:
     first_plan = _first(events, "Plan")
     plans = [e["t"] for e in events if e["id"] == "Plan" and e["to"] == "SUCCESS"]
     steps = [round(b - a, 2) for a, b in zip(plans, plans[1:])]
-    print(f"{args.tree} seed {args.seed}, perception {summary['plugins']['perception']}: {summary['status']}, "
-          f"{summary['grasps']} grasps")
+    where = "every plugin in one process" if args.one_process else "default processes"
+    print(f"{args.tree} seed {args.seed}, perception {summary['plugins']['perception']} ({where}): "
+          f"{summary['status']}, {summary['grasps']} grasps")
     print(f"  process start -> tree start (imports, plugins)   {offset:6.2f} s")
     for node in ("ResetRobot", "Observe", "Perceive"):
         t = _first(events, node)
