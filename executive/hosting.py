@@ -7,17 +7,14 @@
   robot does one thing at a time anyway.  A robot obeys only the run that reset it
   (:mod:`.bus.claim`); the limits and the claim are checked before the plugin's turn, so a
   refusal never waits for a motion.
-* :class:`PluginCalls` is the calling side for one run: it knows which plugin serves each kind
-  and turns ``call_async("planner", "plan", scene, targets)`` into a bus request whose reply is
-  decoded back into messages.  Tree action nodes use it, and so do plugins that need a peer
-  (the oracle perception asks the robot's ground-truth channel).
+* :class:`~.plugin_calls.PluginCalls` (re-exported here) is the calling side for one run.
 * :class:`PluginSet` starts the embedded plugins of ``executive run``.  They and the executive
   share one private zenoh session with no endpoint (every call still goes through zenoh, but
   nothing outside the process can reach it).  A plugin whose start is long and its own
   (:attr:`Plugin.START_APART`, a model to load) is served by a child process instead
-  (:class:`ApartPlugin`), joined to that session over an owner-only Unix socket, so that it
-  starts on another core while the others start here.  Only with ``--remote`` is a network session opened,
-  on the endpoints the user gives; an embedded plugin joins it only when a remote plugin calls it
+  (:mod:`.plugin_process`), joined to that session over an owner-only Unix socket, so that it
+  starts on another core while the others start here.  Only with ``--remote`` is a network
+  session opened, on the endpoints the user gives; an embedded plugin joins it only when a remote plugin calls it
   (:attr:`Plugin.PEER_KINDS`) or ``--expose`` asks, and every call is routed to the session
   where its kind lives.  Its :class:`~.outages.NodeMonitor` records the plugin nodes' outages
   for the tree's recovery nodes and the report.
@@ -31,7 +28,6 @@ import contextlib
 import json
 import shutil
 import signal
-import subprocess
 import sys
 import threading
 import time
@@ -42,17 +38,22 @@ from typing import Any, Iterable, Mapping
 import zenoh
 
 from .bus.claim import Claim
-from .bus.keys import DEFAULT_NAMESPACE, DEFAULT_PREFIX, alive_key, service_key
+from .bus.keys import DEFAULT_NAMESPACE, DEFAULT_PREFIX
 from .bus.node import NodeServer
-from .bus.rpc import DEFAULT_MAX_REQUEST_BYTES, CallResult, Client, PendingCall
+from .bus.rpc import DEFAULT_MAX_REQUEST_BYTES, Client
 from .bus.session import (bus_options_from_args, network_config, open_private_session, open_session_from_args,
                           owner_only_socket)
 from .messages import MessageError
 from .outages import NodeMonitor
-from .plugins import (DEFAULT_PLUGINS, KINDS, VERBS, PeerCalls, Plugin, PluginError, load_plugin, plugin_class,
-                      plugin_node_name, with_robot_capabilities)
+# the calling side, re-exported: callers import it from here
+from .plugin_calls import NODE_WAIT_S, Outcome, PendingPluginCall, PluginCallError, PluginCalls
+from .plugin_process import ApartPlugin, CallOnceUp
+from .plugins import (DEFAULT_PLUGINS, KINDS, VERBS, Plugin, PluginError, load_plugin, plugin_class,
+                      perception_recall_file, plugin_node_name, with_perception_recall,
+                      with_robot_capabilities)
 
-NODE_WAIT_S = 30.0
+__all__ = ["ApartPlugin", "NODE_WAIT_S", "Outcome", "PendingPluginCall", "PluginCallError", "PluginCalls",
+           "PluginHost", "PluginSet", "RequestLimits", "serve_forever"]
 SESSION_CLOSE_WAIT_S = 0.3
 
 
@@ -124,184 +125,12 @@ class PluginHost:
         self._node.close(timeout_s)
 
 
-@dataclass(frozen=True)
-class Outcome:
-    """A finished plugin call: ``value`` when ``ok``, else ``error`` (one line)."""
-
-    ok: bool
-    value: Any = None
-    error: str = ""
-    kind: str = ""
-
-
-class PendingPluginCall:
-    """A plugin call in flight; :meth:`poll` never blocks."""
-
-    def __init__(self, pending: PendingCall, verb):
-        self._pending = pending
-        self._verb = verb
-
-    def _outcome(self, result: CallResult | None) -> Outcome | None:
-        if result is None:
-            return None
-        if not result.ok:
-            # a remote error names its type (ForeignRun, MessageError, ...) before the message
-            what = f"{result.remote_type}: {result.message}" if result.remote_type else result.message
-            return Outcome(ok=False, error=f"{result.kind.value}: {what}", kind=result.kind.value)
-        try:
-            return Outcome(ok=True, value=self._verb.decode_reply(result.value))
-        except ValueError as exc:
-            return Outcome(ok=False, error=f"bad reply: {exc}", kind="bad_reply")
-
-    def poll(self) -> Outcome | None:
-        return self._outcome(self._pending.poll())
-
-    def wait(self, timeout_s: float | None = None) -> Outcome | None:
-        return self._outcome(self._pending.wait(timeout_s))
-
-    def cancel(self) -> None:
-        self._pending.cancel()
-
-
-class PluginCallError(RuntimeError):
-    """A blocking plugin call failed (timeout, lost node, remote error)."""
-
-
-class PluginCalls(PeerCalls):
-    """Calls the plugins of one run by kind over the bus.
-
-    ``routes`` names the client (hence the session) through which each kind is reached; kinds
-    not in it go through ``client``.
-    """
-
-    def __init__(self, client: Client, names: Mapping[str, str], namespace: str = DEFAULT_NAMESPACE,
-                 prefix: str = DEFAULT_PREFIX, routes: Mapping[str, Client] | None = None):
-        self.client = client
-        self.routes = dict(routes or {})
-        self.names = {kind: plugin_node_name(name) for kind, name in names.items()}
-        self.namespace = namespace
-        self.prefix = prefix
-
-    def client_for(self, kind: str) -> Client:
-        return self.routes.get(kind, self.client)
-
-    def clients(self) -> list[Client]:
-        """Every distinct client this object calls through."""
-        found: dict[int, Client] = {}
-        for client in [self.client, *self.routes.values()]:
-            if client is not None:
-                found.setdefault(id(client), client)
-        return list(found.values())
-
-    def _verb(self, kind: str, verb: str):
-        if kind not in self.names:
-            raise PluginError(f"this run has no {kind} plugin")
-        try:
-            return VERBS[kind][verb]
-        except KeyError:
-            raise PluginError(f"{kind} plugins have no verb {verb!r}") from None
-
-    def key(self, kind: str, verb: str) -> str:
-        return service_key(kind, self.names[kind], verb, self.namespace, self.prefix)
-
-    def alive_key(self, kind: str) -> str:
-        return alive_key(kind, self.names[kind], self.namespace, self.prefix)
-
-    def call_async(self, kind: str, verb: str, *args: Any, timeout_s: float = 30.0) -> PendingPluginCall:
-        spec = self._verb(kind, verb)
-        return self.send(kind, verb, spec.encode_request(*args), timeout_s)
-
-    def send(self, kind: str, verb: str, request: Any, timeout_s: float = 30.0) -> PendingPluginCall:
-        """:meth:`call_async` with the request already encoded (``VERBS[kind][verb].encode_request``)."""
-        spec = self._verb(kind, verb)
-        return PendingPluginCall(self.client_for(kind).call_async(self.key(kind, verb), request, timeout_s), spec)
-
-    def call(self, kind: str, verb: str, *args: Any, timeout_s: float = 30.0) -> Any:
-        outcome = self.call_async(kind, verb, *args, timeout_s=timeout_s).wait()
-        assert outcome is not None
-        if not outcome.ok:
-            raise PluginCallError(f"{kind}/{verb}: {outcome.error}")
-        return outcome.value
-
-    def wait_for_nodes(self, kinds: Iterable[str], timeout_s: float = NODE_WAIT_S) -> list[str]:
-        """Wait until the nodes of ``kinds`` are alive; returns the kinds still missing."""
-        deadline = time.monotonic() + timeout_s
-        groups: dict[int, tuple[Client, list[str]]] = {}
-        for kind in kinds:
-            client = self.client_for(kind)
-            groups.setdefault(id(client), (client, []))[1].append(kind)
-        missing: list[str] = []
-        for client, group in groups.values():
-            watcher = client.watcher_for(self.alive_key(group[0]))
-            watcher.wait_for([self.alive_key(k) for k in group], max(0.0, deadline - time.monotonic()))
-            missing += [k for k in group if not watcher.is_alive(self.alive_key(k))]
-        return [k for k in kinds if k in missing]
-
-
 def _peer_kinds(kind: str, name: str) -> tuple[str, ...]:
     """The kinds a (remote) plugin calls, from its class when it is installed here."""
     try:
         return tuple(getattr(plugin_class(kind, name), "PEER_KINDS", ()))
     except PluginError:  # not installed on this machine: --expose says what it needs
         return ()
-
-
-class ApartPlugin:
-    """One embedded plugin served by an ``executive serve`` child process of the run, connected
-    to the run's private session over its owner-only Unix socket ``endpoint``.
-
-    The child's output goes to ``<directory>/<kind>.log``.  It ends with the run: :meth:`stop`
-    at the run's close, and by itself should the run's process die (its stdin, a pipe from the
-    run, closes: ``executive serve --until-stdin-closes``).  It has its own process group, so a
-    Ctrl-C at the terminal reaches the run, which halts the tree first.
-    """
-
-    def __init__(self, kind: str, name: str, options: Mapping[str, Any], endpoint: str, directory: str,
-                 namespace: str, prefix: str, limits: RequestLimits, peers: Mapping[str, str]):
-        self.kind, self.name = kind, name
-        self.privileged = plugin_class(kind, name).PRIVILEGED
-        self.log_path = Path(directory) / f"{kind}.log"
-        spec = name if ":" in name else f"{kind}.{name}"
-        argv = [sys.executable, "-m", "executive.cli", "serve", spec, "--connect", endpoint,
-                "--namespace", namespace, "--prefix", prefix, "--until-stdin-closes",
-                "--max-request-mib", repr(limits.max_request_bytes / (1024 * 1024)),
-                "--max-objects", str(limits.max_objects)]
-        for key, value in options.items():
-            argv += ["--option", f"{key}={json.dumps(value)}"]
-        for peer_kind, peer_name in peers.items():
-            if peer_kind != kind:
-                argv += ["--peer", f"{peer_kind}={peer_name}"]
-        with self.log_path.open("w") as log:
-            self.process = subprocess.Popen(argv, stdin=subprocess.PIPE, stdout=log, stderr=subprocess.STDOUT,
-                                            start_new_session=True)
-
-    def failure(self) -> str | None:
-        """Why the child exited (its last line of output), or None while it runs."""
-        code = self.process.poll()
-        if code is None:
-            return None
-        lines = [line for line in self.log_path.read_text(errors="replace").splitlines() if line.strip()]
-        last = lines[-1].strip() if lines else "no output"
-        return f"{self.kind} plugin {self.name!r}, started in a process of its own, exited with code {code}: {last}"
-
-    def ask_to_stop(self) -> None:
-        """Close the child's stdin: it stops serving and exits."""
-        if self.process.stdin is not None and not self.process.stdin.closed:
-            with contextlib.suppress(OSError):
-                self.process.stdin.close()
-
-    def stop(self, timeout_s: float = 1.0) -> None:
-        """Wait ``timeout_s`` for the child asked to stop, then terminate it (and kill it if need be)."""
-        self.ask_to_stop()
-        for end in (None, self.process.terminate, self.process.kill):
-            if end is not None:
-                with contextlib.suppress(OSError):
-                    end()
-            try:
-                self.process.wait(timeout_s)
-                return
-            except subprocess.TimeoutExpired:
-                continue
 
 
 class PluginSet:
@@ -315,9 +144,12 @@ class PluginSet:
                  nodes: NodeMonitor | None = None, node_wait_s: float = NODE_WAIT_S,
                  apart: Iterable[ApartPlugin] = (), socket_dir: str | None = None):
         self.calls = calls
+        # the perception's measured per-category recall (PerceptionPlugin.RECALL_FILE), for the
+        # tree's target tracking; None when unmeasured
+        self.perception_recall: dict | None = None
         self.apart = list(apart)  # embedded plugins served by child processes
         self._socket_dir = socket_dir  # the owner-only directory of their Unix socket
-        # children whose node is not up yet: a call for their kind waits for it (_CallOnceUp)
+        # children whose node is not up yet: a call for their kind waits for it (CallOnceUp)
         self._starting = {child.kind: child for child in self.apart}
         self._starting_lock = threading.Lock()
         # the plugin nodes' outages since the run began (the recovery nodes and the report read it)
@@ -363,7 +195,9 @@ class PluginSet:
         private = [k for k in embedded if k not in needed]
         instances = dict(instances or {})
         # a planner that models the robot reads the robot's own capability file
+        # and the perception's measured recall
         options = with_robot_capabilities(names, options or {}, skip=[*remote, *instances])
+        options = with_perception_recall(names, options, skip=[*remote, *instances])
         namespace = getattr(bus_args, "namespace", DEFAULT_NAMESPACE) if bus_args else DEFAULT_NAMESPACE
         prefix = getattr(bus_args, "prefix", DEFAULT_PREFIX) if bus_args else DEFAULT_PREFIX
         node_wait_s = getattr(bus_args, "node_wait", None) or node_wait_s
@@ -385,8 +219,8 @@ class PluginSet:
                 private_session = open_private_session(bus.get("config_file"), [endpoint] if endpoint else ())
                 sessions.append(private_session)
             for kind in apart_kinds:  # first: they start while the others load here
-                children.append(ApartPlugin(kind, names[kind], options.get(kind, {}), endpoint, socket_dir,
-                                            namespace, prefix, limits, names))
+                children.append(ApartPlugin(kind, names[kind], options.get(kind, {}), endpoint, socket_dir, namespace,
+                                            prefix, limits.max_request_bytes, limits.max_objects, names))
             if remote or public:
                 why = f"--remote {','.join(sorted(remote))}" if remote else f"--expose {','.join(public)}"
                 network_session = zenoh.open(network_config(why, **bus))
@@ -418,8 +252,10 @@ class PluginSet:
         except BaseException:
             cls(calls, hosts, sessions, plugins, apart=children, socket_dir=socket_dir).close()  # type: ignore[arg-type]
             raise
-        return cls(calls, hosts, sessions, plugins, public, network_session is not None, nodes, node_wait_s,
-                   children, socket_dir)
+        run = cls(calls, hosts, sessions, plugins, public, network_session is not None, nodes, node_wait_s,
+                  children, socket_dir)
+        run.perception_recall = _read_recall(perception_recall_file(names))
+        return run
 
     @property
     def privileged_kinds(self) -> list[str]:
@@ -432,10 +268,10 @@ class PluginSet:
         return self.calls.names
 
     def call_async(self, kind: str, verb: str, *args: Any,
-                   timeout_s: float = 30.0) -> "PendingPluginCall | _CallOnceUp":
+                   timeout_s: float = 30.0) -> "PendingPluginCall | CallOnceUp":
         child = self._still_starting(kind)
         if child is not None:
-            return _CallOnceUp(self.calls, child, self.node_wait_s, verb, args, timeout_s)
+            return CallOnceUp(self.calls, child, self.node_wait_s, verb, args, timeout_s)
         return self.calls.call_async(kind, verb, *args, timeout_s=timeout_s)
 
     def call(self, kind: str, verb: str, *args: Any, timeout_s: float = 30.0) -> Any:
@@ -484,68 +320,17 @@ class PluginSet:
         self.close()
 
 
-class _CallOnceUp:
-    """A call to a plugin whose child process is still starting, made as soon as its node is up
-    (the interface of :class:`PendingPluginCall`): the tree goes on meanwhile, a robot reset
-    runs beside the model's load.  It fails with the child's own words if the child exits, and
-    after ``wait_s`` if the node never comes up."""
-
-    def __init__(self, calls: PluginCalls, child: ApartPlugin, wait_s: float, verb: str, args: tuple,
-                 timeout_s: float):
-        # an unknown verb or a bad argument fails now, in the caller, as for any call
-        request = calls._verb(child.kind, verb).encode_request(*args)
-        self._lock = threading.Lock()
-        self._done = threading.Event()
-        self._outcome: Outcome | None = None
-        self._pending: PendingPluginCall | None = None
-        self._cancelled = False
-        threading.Thread(target=self._run, args=(calls, child, wait_s, verb, request, timeout_s), daemon=True,
-                         name=f"{child.kind} call once up").start()
-
-    def _run(self, calls: PluginCalls, child: ApartPlugin, wait_s: float, verb: str, request: Any,
-             timeout_s: float) -> None:
-        try:
-            self._wait_and_call(calls, child, wait_s, verb, request, timeout_s)
-        except Exception as exc:  # a caller waiting on this call must hear of it
-            self._finish(Outcome(ok=False, error=f"{type(exc).__name__}: {exc}", kind="remote_error"))
-
-    def _wait_and_call(self, calls: PluginCalls, child: ApartPlugin, wait_s: float, verb: str, request: Any,
-                       timeout_s: float) -> None:
-        deadline = time.monotonic() + wait_s
-        while True:
-            with self._lock:
-                if self._cancelled:
-                    return self._finish(Outcome(ok=False, error="cancelled", kind="cancelled"))
-            why = child.failure()
-            if why is not None:
-                return self._finish(Outcome(ok=False, error=why, kind="node_lost"))
-            if not calls.wait_for_nodes([child.kind], 0.1):
-                break
-            if time.monotonic() >= deadline:
-                return self._finish(Outcome(ok=False, error=f"the {child.kind} node did not start within {wait_s:g} s "
-                                                            f"(its output: {child.log_path})", kind="timeout"))
-        with self._lock:
-            self._pending = calls.send(child.kind, verb, request, timeout_s)
-            if self._cancelled:
-                self._pending.cancel()
-        self._finish(self._pending.wait())
-
-    def _finish(self, outcome: Outcome | None) -> None:
-        self._outcome = outcome
-        self._done.set()
-
-    def poll(self) -> Outcome | None:
-        return self._outcome if self._done.is_set() else None
-
-    def wait(self, timeout_s: float | None = None) -> Outcome | None:
-        self._done.wait(timeout_s)
-        return self.poll()
-
-    def cancel(self) -> None:
-        with self._lock:
-            self._cancelled = True
-            if self._pending is not None:
-                self._pending.cancel()
+def _read_recall(path: Path | None) -> dict | None:
+    """A recall file as a mapping; PluginError naming the file if it cannot be read."""
+    if path is None:
+        return None
+    try:
+        data = json.loads(Path(path).read_text())
+    except (OSError, ValueError) as exc:
+        raise PluginError(f"the perception's recall file {path}: {exc}") from None
+    if not isinstance(data, dict) or not isinstance(data.get("categories", {}), dict):
+        raise PluginError(f"the perception's recall file {path}: not a {{'default', 'categories'}} mapping")
+    return data
 
 
 def _close_one(session: zenoh.Session) -> None:

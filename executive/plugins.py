@@ -114,6 +114,10 @@ class PeerCalls(ABC):
 
 class PerceptionPlugin(Plugin):
     KIND = "perception"
+    # The perception's measured per-category recall (``executive eval perception`` writes it:
+    # ``{"default": r, "categories": {name: r}}``), which planners that model perception and the
+    # tree's target tracking read.  None: unmeasured.
+    RECALL_FILE: ClassVar[Path | None] = None
 
     @abstractmethod
     def perceive(self, observation: Observation) -> SceneGraph:
@@ -125,6 +129,9 @@ class PlannerPlugin(Plugin):
     # The option through which this planner reads a robot's capability file (None: it models no
     # robot).  `executive run` sets it to the robot's CAPABILITIES_FILE unless the user set it.
     CAPABILITIES_OPTION: ClassVar[str | None] = None
+    # The option through which it reads a perception's recall file (None: it models no
+    # perception); `executive run` sets it to the perception's RECALL_FILE unless the user did.
+    RECALL_OPTION: ClassVar[str | None] = None
 
     @abstractmethod
     def plan(self, scene: SceneGraph, targets: Sequence[int]) -> Plan:
@@ -322,6 +329,33 @@ def with_robot_capabilities(names: Mapping[str, str], options: Mapping[str, Mapp
         return out
     if getattr(robot, "CAPABILITIES_FILE", None) is not None:
         out.setdefault("planner", {})[option] = str(robot.CAPABILITIES_FILE)
+    return out
+
+
+def perception_recall_file(names: Mapping[str, str]) -> Path | None:
+    """The measured recall file of the run's perception (:attr:`PerceptionPlugin.RECALL_FILE`),
+    if its class is importable here and declares one."""
+    if "perception" not in names:
+        return None
+    try:
+        perception = plugin_class("perception", names["perception"])
+    except PluginError:  # a remote perception need not be installed here
+        return None
+    return getattr(perception, "RECALL_FILE", None)
+
+
+def with_perception_recall(names: Mapping[str, str], options: Mapping[str, Mapping[str, Any]],
+                           skip: Sequence[str] = ()) -> dict[str, dict[str, Any]]:
+    """``options`` with the planner's recall option set to the perception's recall file, where
+    the planner takes one (:attr:`PlannerPlugin.RECALL_OPTION`), the user set none and the
+    perception declares one; ``skip``: kinds not built here."""
+    out = {kind: dict(values) for kind, values in options.items()}
+    if "planner" in skip or "planner" not in names:
+        return out
+    option = getattr(plugin_class("planner", names["planner"]), "RECALL_OPTION", None)
+    recall = perception_recall_file(names)
+    if option is not None and recall is not None and option not in out.get("planner", {}):
+        out.setdefault("planner", {})[option] = str(recall)
     return out
 
 

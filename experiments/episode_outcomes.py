@@ -315,7 +315,9 @@ def write_table3(args, episodes, tasks, planners, wall: float, privileged=("orac
              f"Perception: **{perception_note}**" + (f", oracle noise {args.noise}. " if privileged else ". ") +
              f"{scenes}, scene set "
              f"`{args.scene_set}`; HSRN success rates: "
-             f"{result['success_rates']}; wall time {wall:.0f} s ({result['wall_s_per_episode']} s per episode), "
+             f"{result['success_rates']}; detection recall (hsrn_pomdp's observation model, the target "
+             f"tracking): the perception's measured one where it has one, else the planner's packaged one; "
+             f"wall time {wall:.0f} s ({result['wall_s_per_episode']} s per episode), "
              f"peak RSS {peak_mb:.0f} MB.", "",
              "| task | planner | success | clean success | mean grasps | mean time (sim s) | mean wall s "
              "| grasps, ideal robot |",

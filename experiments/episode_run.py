@@ -11,6 +11,7 @@ from the scene's ground truth (:func:`choose_targets`).
 from __future__ import annotations
 
 import argparse
+import json
 import time
 from pathlib import Path
 from typing import Any
@@ -121,13 +122,24 @@ class EpisodeBus:
 
     def __init__(self, robot, systems: dict[str, tuple[str, str]], noise: str, success_rates=None):
         from executive.hosting import PluginSet
-        from executive.plugins import load_plugin
+        from executive.plugins import load_plugin, perception_recall_file, plugin_class
 
         planners, perceptions = {}, {}
-        for perception, planner in systems.values():
-            if planner not in planners:
+        # each system's planner, under the key of its planner and its perception's recall: a
+        # planner that models perception reads the measured recall of the system's perception
+        self.planner_keys: dict[str, str] = {}
+        self.recalls: dict[str, dict | None] = {}
+        for name, (perception, planner) in systems.items():
+            recall = perception_recall_file({"perception": perception})
+            option = getattr(plugin_class("planner", planner), "RECALL_OPTION", None)
+            key = planner if recall is None or option is None else f"{planner}@{perception}"
+            self.planner_keys[name] = key
+            self.recalls[name] = json.loads(Path(recall).read_text()) if recall is not None else None
+            if key not in planners:
                 options = {"success_rates_file": str(success_rates)} if success_rates and planner.startswith("hsrn") else {}
-                planners[planner] = load_plugin("planner", planner, **options)
+                if key != planner:
+                    options[option] = str(recall)
+                planners[key] = load_plugin("planner", planner, **options)
             if perception not in perceptions:
                 options = {"noise": noise} if perception == "oracle" else {}
                 perceptions[perception] = load_plugin("perception", perception, **options)
@@ -149,7 +161,8 @@ class EpisodeBus:
     def use(self, system: str, seed: int) -> None:
         """Serve ``system`` for the next episode; the oracle's noise draws restart from ``seed``."""
         perception, planner = self.systems[system]
-        self.switch.current, self.perception.current = planner, perception
+        self.switch.current, self.perception.current = self.planner_keys[system], perception
+        self.plugins.perception_recall = self.recalls[system]  # for the tree's target tracking
         current = self.perception.perceptions[perception]
         if hasattr(current, "rng"):
             current.rng = np.random.default_rng(seed)  # the same noise draws for every planner
@@ -315,7 +328,7 @@ def by_name(settings: dict[str, Any]) -> bool:
 def run_job(robot: _EpisodeRobot, bus: EpisodeBus, settings: dict[str, Any], seed: int, task: str, system: str,
             truth, chosen: dict[str, Any]) -> dict:
     """One episode of the run (scene ``seed``, ``task``, ``system``) with its ideal-robot grasps."""
-    ideal = ideal_grasps(bus.switch.planners[bus.systems[system][1]], truth, chosen[task])
+    ideal = ideal_grasps(bus.switch.planners[bus.planner_keys[system]], truth, chosen[task])
     report_dir = None
     if settings["step_reports"]:
         report_dir = Path(settings["step_reports"]) / f"scene{seed:02d}_{task}_{system}"

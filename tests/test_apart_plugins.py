@@ -16,6 +16,7 @@ import pytest
 from py_trees.common import Status
 
 from executive.hosting import PluginCallError, PluginSet
+from executive.plugin_process import CallOnceUp
 from executive.messages import SceneGraph, SceneSpec
 from executive.plugins import PluginError
 from executive.runner import executive_registry
@@ -64,7 +65,7 @@ def test_the_first_call_waits_for_a_child_still_starting(child_env):
         observation = plugins.call("robot", "observe")
         pending = plugins.call_async("perception", "perceive", observation, timeout_s=60)
         # the child is still importing (a second or more); the double's reset and observe take milliseconds
-        assert type(pending).__name__ == "_CallOnceUp" and pending.poll() is None
+        assert isinstance(pending, CallOnceUp) and pending.poll() is None
         outcome = pending.wait(60)
         assert outcome is not None and outcome.ok, outcome
         assert plugins.nodes.take_events() == []  # coming up is no outage and no comeback
@@ -124,3 +125,22 @@ def test_serve_until_stdin_closes_ends_when_its_parent_does():
     finally:
         if serve.poll() is None:
             serve.kill()
+
+
+def test_a_run_reads_its_perceptions_measured_recall_for_the_planner_and_the_tracking():
+    from executive.plugins import with_perception_recall
+    from tests.doubles.table_robot import MeasuredGroundTruthPerception
+
+    names = {"robot": "TableRobot", "perception": f"{DOUBLES}:MeasuredGroundTruthPerception",
+             "planner": "hsrn_pomdp"}
+    options = with_perception_recall(names, {})
+    assert options["planner"]["recall_file"] == str(MeasuredGroundTruthPerception.RECALL_FILE)
+    # the user's own choice stands; a planner that models no perception gets none
+    assert with_perception_recall(names, {"planner": {"recall_file": "mine.json"}})["planner"] == \
+        {"recall_file": "mine.json"}
+    assert with_perception_recall({**names, "planner": "traversal"}, {}).get("planner", {}) == {}
+    with PluginSet.start(names, instances={"robot": TableRobot(), "planner": LeafFirstPlanner()}) as plugins:
+        assert plugins.perception_recall == json.loads(MeasuredGroundTruthPerception.RECALL_FILE.read_text())
+    names["perception"] = f"{DOUBLES}:GroundTruthPerception"
+    with PluginSet.start(names, instances={"robot": TableRobot(), "planner": LeafFirstPlanner()}) as plugins:
+        assert plugins.perception_recall is None

@@ -135,6 +135,48 @@ def test_a_target_that_vanished_without_a_grasp_is_lost_after_three_frames(track
     assert status is Status.FAILURE and error == "lost target bowl: out of sight for 3 frames without being grasped"
 
 
+TRACK_WITH_RECALL = TRACK.replace('target_ids="{ids}"', 'target_ids="{ids}" recall="{recall}"')
+
+
+def test_a_target_the_detector_often_misses_is_looked_for_longer_while_the_others_are_fetched():
+    tree = load_tree(TRACK_WITH_RECALL, executive_registry(), inputs={"scene": None, "targets": "lemon,apple",
+                                                                      "recall": None})
+    tree.set("recall", {"default": 0.9, "categories": {"lemon": 0.6}})
+    tree.set("scene", scene((0, "lemon", 100), (1, "apple", 200)))
+    assert tree.tick() is Status.SUCCESS
+    # the lemon, at recall 0.6, is missed six frames in a row: still looked for, the apple served
+    for k in range(6):
+        tree.set("scene", scene((5, "apple", 200)))
+        assert tree.tick() is Status.SUCCESS, tree.get("error", None)
+        assert tree.get("ids", None) == [5]
+    tree.set("scene", scene((5, "apple", 200)))
+    assert tree.tick() is Status.FAILURE
+    assert tree.get("error", None) == "lost target lemon: out of sight for 7 frames without being grasped"
+
+
+def test_recall_never_shortens_the_frames_a_target_is_looked_for():
+    tree = load_tree(TRACK_WITH_RECALL, executive_registry(), inputs={"scene": None, "targets": "bowl,apple",
+                                                                      "recall": None})
+    tree.set("recall", {"default": 0.99})
+    tree.set("scene", scene((0, "bowl", 100), (1, "apple", 200)))
+    assert tree.tick() is Status.SUCCESS
+    for _ in range(2):
+        tree.set("scene", scene((5, "apple", 200)))
+        assert tree.tick() is Status.SUCCESS
+    tree.set("scene", scene((5, "apple", 200)))
+    assert tree.tick() is Status.FAILURE and tree.get("error", None).startswith("lost target bowl: out of sight for 3")
+
+
+def test_presence_after_misses_follows_the_recall():
+    from executive.nodes.task_nodes import LOST_BELOW, present_probability
+
+    assert present_probability(0, 0.9) == pytest.approx(0.95)
+    # a miss says more about an object the detector seldom misses
+    assert present_probability(1, 0.95) < present_probability(1, 0.6)
+    frames = {r: next(k for k in range(3, 30) if present_probability(k, r) < LOST_BELOW) for r in (0.9, 0.8, 0.6)}
+    assert frames == {0.9: 3, 0.8: 4, 0.6: 7}
+
+
 def test_a_target_missed_for_one_frame_comes_back(tracker):
     tracker(scene((0, "bowl", 100), (1, "apple", 200)))
     assert tracker(scene((4, "apple", 200)))[:2] == (Status.SUCCESS, [4])  # bowl missed by the detector

@@ -7,6 +7,7 @@ milliseconds.  They live under tests/, never under plugins/.
 from __future__ import annotations
 
 import time
+from pathlib import Path
 from typing import Sequence
 
 import numpy as np
@@ -157,3 +158,9 @@ class ApartGroundTruthPerception(GroundTruthPerception):
     """GroundTruthPerception that a run starts in a process of its own (``Plugin.START_APART``)."""
 
     START_APART = True
+
+
+class MeasuredGroundTruthPerception(GroundTruthPerception):
+    """GroundTruthPerception that declares a measured recall file (``PerceptionPlugin.RECALL_FILE``)."""
+
+    RECALL_FILE = Path(__file__).resolve().parent.parent / "data" / "recall_lemon_low.json"

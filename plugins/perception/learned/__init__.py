@@ -11,5 +11,6 @@ The shared parts of the ``vmrn``, ``ggnn_vmrn`` and ``hsrn`` perception plugins:
 * :mod:`.training`: resumable, deterministic training of the detector and of the heads.
 * :mod:`.metrics`: VMRN's relation metrics (OR, OP, IA) and mAP through pycocotools.
 * :mod:`.model`: the detector and one head, image -> SceneGraph (everything that needs torch).
+* :mod:`.readout`: the SRT from pair probabilities, the 3-to-5 class map, the robot-pixel filter.
 * :mod:`.plugin`: the three perception plugins, reading the shipped weights in ``weights/``.
 """

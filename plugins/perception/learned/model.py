@@ -18,7 +18,7 @@ from executive.plugins import PluginError
 
 from .detector import detect_with_features, load_detector
 from .heads import RelationHead, symmetric_probs
-from .plugin import most_likely_relations, on_the_robot, to_five_classes
+from .readout import most_likely_relations, on_the_robot, to_five_classes
 from .weights import WEIGHTS_DIR, load_weights
 
 

@@ -45,6 +45,7 @@ class HsrnPomdpPlanner(SrtPlanner):
 
     NAME = "hsrn_pomdp"
     CAPABILITIES_OPTION = "success_rates_file"
+    RECALL_OPTION = "recall_file"
 
     def __init__(
         self,
