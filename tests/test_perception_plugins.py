@@ -121,3 +121,21 @@ def test_a_task_tree_fetches_a_target_on_learned_perception(run_cli, tmp_path):
     assert summary.get("privileged_plugins", []) == []
     plan = json.loads(sorted((tmp_path / "steps").glob("plan_*.json"))[0].read_text())
     assert "apple" in {o["category"] for o in plan["scene"]["objects"]}
+
+
+def test_the_learned_perceptions_hand_their_measured_recall_to_the_planner():
+    from executive.plugins import with_perception_recall
+    from plugins.planners.capabilities import Capabilities
+
+    files = {cls.RECALL_FILE for cls in LEARNED_PLUGINS.values()}
+    assert len(files) == 1  # one detector, one recall
+    recall_file = files.pop()
+    data = json.loads(recall_file.read_text())
+    assert data["measured"] is True and all(0.0 < r <= 1.0 for r in data["categories"].values())
+    options = with_perception_recall({"perception": "hsrn", "planner": "hsrn_pomdp", "robot": "sapien_ur5e"}, {})
+    assert options["planner"]["recall_file"] == str(recall_file)
+    capabilities = Capabilities.load(None, options["planner"]["recall_file"])
+    assert capabilities.recall("bowl") == data["categories"]["bowl"] < 0.9  # the detector's weakest
+    # the oracle measured nothing: the planner keeps its packaged default
+    assert "recall_file" not in with_perception_recall({"perception": "oracle", "planner": "hsrn_pomdp"}, {}).get(
+        "planner", {})

@@ -1,7 +1,9 @@
 """The robot's capability model: per-category grasp success, carry retention and recall.
 
 Read from a robot's capability file (its ``CAPABILITIES_FILE``, which ``executive run`` passes
-as the planner's ``success_rates_file`` option) and ``category_recall.json``.  The packaged
+as the planner's ``success_rates_file`` option) and a perception's measured recall (its
+``RECALL_FILE``, passed as ``recall_file``; the packaged ``category_recall.json`` is the
+provisional default for a perception that measured none).  The packaged
 ``grasp_success_rates.json`` beside this module is only the default for a robot that measured
 nothing: every grasp and carry 0.9, marked provisional.  A file that says ``"provisional": true``
 holds hand-chosen stand-ins, not measurements; reports say so.

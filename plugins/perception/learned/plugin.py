@@ -60,6 +60,9 @@ class LearnedPerception(PerceptionPlugin):
     READS_STABILITY: ClassVar[bool] = False
     # loading torchvision and the weights takes seconds and needs nothing of the robot's start
     START_APART = True
+    # the shared detector's per-category recall on the robot's wrist views (every head keeps the
+    # same detections), measured by `executive eval perception` on the wrist test split
+    RECALL_FILE = Path(__file__).resolve().parent / "weights" / "category_recall.json"
 
     def __init__(self, weights_dir: str | None = None, score_threshold: float = 0.5, threads: int = 2):
         if not 0.0 < float(score_threshold) < 1.0:
