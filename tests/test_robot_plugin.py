@@ -619,3 +619,34 @@ def test_the_depth_check_tells_a_lifted_object_from_one_whose_load_alone_was_lif
 
     for after_mm, stayed in ((0, False), (3, False), (10, True), (20, True)):
         assert object_stayed(frame(20), frame(after_mm), box) is stayed, after_mm
+
+
+def test_a_side_grasp_presses_a_vessel_with_a_bounded_squeeze_not_the_force_limit():
+    import dataclasses
+
+    from plugins.robots.sapien_ur5e.arm import JAW_CLOSE_TARGET, SIDE_SQUEEZE_DEPTH, close_target
+
+    glass = dataclasses.replace(_candidate(kind="side"), object_width=0.075)
+    assert close_target(glass) == pytest.approx(0.0375 - SIDE_SQUEEZE_DEPTH)
+    assert close_target(_candidate()) == JAW_CLOSE_TARGET  # a body from above: the force limit
+    assert close_target(glass, cutlery=True) == 0.0
+
+
+def test_a_glass_taken_from_the_side_leaves_the_gripper_over_the_bin():
+    # the main job's seed 3: squeezed with the force limit, a finger tunnelled through the glass's
+    # wall and the glass stayed on it when the jaws opened; every later grasp then failed
+    from plugins.robots.sapien_ur5e.robot_plugin import SapienUR5eRobot
+
+    robot = SapienUR5eRobot()
+    try:
+        robot.reset(SceneSpec(seed=3))
+        robot.observe()
+        [glass] = [o for o in robot.ground_truth().objects if o.category == "glass"]
+        result = robot.execute(GraspAction(object=glass.id, category="glass", bbox=glass.bbox, destination="target"))
+        assert result.success, result.failure_reason
+        assert any("glass" in name for name in result.moved)
+        assert robot.env.agent.gripper_opening() > 0.1  # open, and nothing left in it
+        assert robot.placements.get(glass.id) == "target"
+    finally:
+        robot.close()
+

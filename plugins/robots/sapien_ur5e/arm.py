@@ -31,10 +31,24 @@ JAW_CLOSE_TARGET = -0.01  # per side; past closed keeps squeezing with the force
 # squeezing past closed pushes the pads through so thin a piece in the solver; a target of closed
 # still presses with the jaws' stiffness (about 9 N)
 CUTLERY_SQUEEZE_TARGET = 0.0
+# a side grasp of a vessel (its measured width between the jaws): the jaws aim this far inside
+# the wall per side, so that they press with about 40 N (stiffness x depth) instead of the force
+# limit; at the limit a finger tunnels through a glass's thin wall in the solver and the glass
+# stays impaled on it when the jaws open over the bin
+SIDE_SQUEEZE_DEPTH = 0.010
 
 
 def _numpy(x) -> np.ndarray:
     return x.cpu().numpy() if hasattr(x, "cpu") else np.asarray(x)
+
+
+def close_target(candidate, cutlery: bool = False) -> float:
+    """Where the jaws aim when they close on ``candidate`` (metres per side from the tool axis)."""
+    if cutlery:
+        return CUTLERY_SQUEEZE_TARGET
+    if candidate.kind == "side" and candidate.object_width is not None:
+        return max(JAW_CLOSE_TARGET, candidate.object_width / 2 - SIDE_SQUEEZE_DEPTH)
+    return JAW_CLOSE_TARGET
 
 
 class Arm:
@@ -145,7 +159,7 @@ class Arm:
         self._jaws(candidate.opening / 2)
         self._run(self.planner.plan_to_qpos(agent.arm_qpos(), q_pre))
         self._run(self._line(agent.arm_qpos(), candidate.pose()))
-        self._jaws(CUTLERY_SQUEEZE_TARGET if cutlery else JAW_CLOSE_TARGET)
+        self._jaws(close_target(candidate, cutlery))
         closed = agent.gripper_opening()
         detail["closed_opening"] = round(closed, 4)
         thin = holds_a_wall(candidate, closed)

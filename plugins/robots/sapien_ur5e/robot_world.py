@@ -113,8 +113,9 @@ class DiningTableUR5eEnv(DiningTableEnv):
         for name in AREAS:
             info[f"in_{name}_area"] = torch.tensor([[a == name for a in areas]], dtype=torch.bool).reshape(self.num_envs, -1)
         info["gripper_opening"] = torch.full((self.num_envs,), opening)
-        # the jaws were told to close and stopped on something, the robot's own test after closing
-        holding = self.agent.jaw_target() < HOLD_MIN_OPENING / 2 and opening >= HOLD_MIN_OPENING
+        # the jaws were told to close and stopped on something (their target lies inside where
+        # they stand), the robot's own test after closing
+        holding = self.agent.jaw_target() < opening / 2 - HOLD_MIN_OPENING and opening >= HOLD_MIN_OPENING
         info["holding"] = torch.full((self.num_envs,), holding, dtype=torch.bool)
         return info
 
