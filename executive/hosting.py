@@ -46,7 +46,7 @@ from .bus.session import (bus_options_from_args, network_config, open_private_se
 from .messages import MessageError
 from .outages import NodeMonitor
 # the calling side, re-exported: callers import it from here
-from .plugin_calls import NODE_WAIT_S, Outcome, PendingPluginCall, PluginCallError, PluginCalls
+from .plugin_calls import NODE_WAIT_S, Outcome, PendingPluginCall, PluginCallError, PluginCalls, reply_value
 from .plugin_process import ApartPlugin, CallOnceUp
 from .plugins import (DEFAULT_PLUGINS, KINDS, VERBS, Plugin, PluginError, load_plugin, plugin_class,
                       perception_recall_file, plugin_node_name, with_perception_recall,
@@ -275,11 +275,7 @@ class PluginSet:
         return self.calls.call_async(kind, verb, *args, timeout_s=timeout_s)
 
     def call(self, kind: str, verb: str, *args: Any, timeout_s: float = 30.0) -> Any:
-        outcome = self.call_async(kind, verb, *args, timeout_s=timeout_s).wait()
-        assert outcome is not None
-        if not outcome.ok:
-            raise PluginCallError(f"{kind}/{verb}: {outcome.error}")
-        return outcome.value
+        return reply_value(self.call_async(kind, verb, *args, timeout_s=timeout_s).wait(), kind, verb)
 
     def _still_starting(self, kind: str) -> "ApartPlugin | None":
         """The child process serving ``kind`` while its node is not up yet, else None."""

@@ -110,11 +110,7 @@ class PluginCalls(PeerCalls):
         return PendingPluginCall(self.client_for(kind).call_async(self.key(kind, verb), request, timeout_s), spec)
 
     def call(self, kind: str, verb: str, *args: Any, timeout_s: float = 30.0) -> Any:
-        outcome = self.call_async(kind, verb, *args, timeout_s=timeout_s).wait()
-        assert outcome is not None
-        if not outcome.ok:
-            raise PluginCallError(f"{kind}/{verb}: {outcome.error}")
-        return outcome.value
+        return reply_value(self.call_async(kind, verb, *args, timeout_s=timeout_s).wait(), kind, verb)
 
     def wait_for_nodes(self, kinds: Iterable[str], timeout_s: float = NODE_WAIT_S) -> list[str]:
         """Wait until the nodes of ``kinds`` are alive; returns the kinds still missing."""
@@ -129,3 +125,11 @@ class PluginCalls(PeerCalls):
             watcher.wait_for([self.alive_key(k) for k in group], max(0.0, deadline - time.monotonic()))
             missing += [k for k in group if not watcher.is_alive(self.alive_key(k))]
         return [k for k in kinds if k in missing]
+
+
+def reply_value(outcome: Outcome | None, kind: str, verb: str) -> Any:
+    """The value of a finished call; PluginCallError with the call's error if it failed."""
+    assert outcome is not None
+    if not outcome.ok:
+        raise PluginCallError(f"{kind}/{verb}: {outcome.error}")
+    return outcome.value
