@@ -168,7 +168,7 @@ def test_recall_never_shortens_the_frames_a_target_is_looked_for():
 
 
 def test_presence_after_misses_follows_the_recall():
-    from executive.nodes.task_nodes import LOST_BELOW, present_probability
+    from executive.nodes.presence import LOST_BELOW, present_probability
 
     assert present_probability(0, 0.9) == pytest.approx(0.95)
     # a miss says more about an object the detector seldom misses

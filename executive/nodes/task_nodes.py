@@ -17,15 +17,9 @@ from py_trees.common import Status
 
 from ..messages import Plan, SceneGraph
 from ..tree import Condition, InoutPort, InputPort, OutputPort, SyncAction
+from .presence import is_lost
 
 ALL_TARGETS = "all"
-# A target seen in its last frame is still on the table unless a grasp took it: 5 % for a drag or
-# a fall that no grasp reported.  It is lost once the frames that missed it leave it less than
-# LOST_BELOW likely to be there (each miss is a miss of the detector, at its recall, or a target
-# that is gone), and never before ``max_missing`` frames: the looks of one scene are not
-# independent, so the count of the frames stays the floor.
-PRESENT_PRIOR = 0.95
-LOST_BELOW = 0.05
 
 
 def parse_target_spec(spec: Any) -> list[int | str] | str:
@@ -230,7 +224,7 @@ class UpdateTargets(SyncAction):
     With ``recall`` (per-category detection recall, ``{"default": r, "categories": {name: r}}``;
     default: the run's perception's measured recall, ``PerceptionPlugin.RECALL_FILE``), a target
     of a category the detector often misses is looked for longer: it is lost only once
-    :func:`present_probability` of its misses falls below ``LOST_BELOW`` (and not before
+    :func:`.presence.present_probability` of its misses falls below ``LOST_BELOW`` (and not before
     ``max_missing`` frames): a category at recall 0.9 or more after 3 frames, at 0.8 after 4, at
     0.6 after 7.
 
@@ -351,7 +345,7 @@ class UpdateTargets(SyncAction):
         recall = self.get_input("recall")
         if recall is None:
             recall = getattr(self.context.get("plugins"), "perception_recall", None)
-        lost = [t for t in targets if _lost(t, max_missing, recall)]
+        lost = [t for t in targets if is_lost(t, max_missing, recall)]
         if lost:
             return self.fail(f"lost target {lost[0]['category']}: out of sight for {lost[0]['missing']} frames "
                              f"without being grasped")
@@ -379,29 +373,6 @@ class UpdateTargets(SyncAction):
             return self.fail(f"nothing in sight in this frame ({empty} of {max_missing} looks before the table "
                              "counts as clear)")
         return Status.SUCCESS
-
-
-def present_probability(misses: int, recall: float, prior: float = PRESENT_PRIOR) -> float:
-    """P(a target is still on the table | ``misses`` frames in a row missed it): each frame
-    misses a target that is there with probability 1 - ``recall``, and one that is gone always."""
-    there = prior * (1.0 - min(max(recall, 0.0), 1.0)) ** misses
-    return there / (there + (1.0 - prior))
-
-
-def category_recall(recall: Any, category: str) -> float | None:
-    """The recall of ``category`` in a recall mapping (its ``categories``, else its ``default``)."""
-    if not isinstance(recall, dict):
-        return None
-    value = (recall.get("categories") or {}).get(category, recall.get("default"))
-    return None if value is None else float(value)
-
-
-def _lost(target: dict, max_missing: int, recall: Any) -> bool:
-    misses = target.get("missing", 0)
-    if misses < max_missing:
-        return False
-    rate = category_recall(recall, target["category"])
-    return rate is None or present_probability(misses, rate) < LOST_BELOW
 
 
 def _taken_off(table: list[dict], counts: list[dict[str, int]], ids) -> tuple[list[dict], list[dict[str, int]]]:
