@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import json
 import shutil
 import signal
 import sys
@@ -49,7 +48,7 @@ from .outages import NodeMonitor
 from .plugin_calls import NODE_WAIT_S, Outcome, PendingPluginCall, PluginCallError, PluginCalls, reply_value
 from .plugin_process import ApartPlugin, CallOnceUp
 from .plugins import (DEFAULT_PLUGINS, KINDS, VERBS, Plugin, PluginError, load_plugin, plugin_class,
-                      perception_recall_file, plugin_node_name, with_perception_recall,
+                      perception_recall_file, plugin_node_name, read_recall_file, with_perception_recall,
                       with_robot_capabilities)
 
 __all__ = ["ApartPlugin", "NODE_WAIT_S", "Outcome", "PendingPluginCall", "PluginCallError", "PluginCalls",
@@ -254,7 +253,7 @@ class PluginSet:
             raise
         run = cls(calls, hosts, sessions, plugins, public, network_session is not None, nodes, node_wait_s,
                   children, socket_dir)
-        run.perception_recall = _read_recall(perception_recall_file(names))
+        run.perception_recall = read_recall_file(perception_recall_file(names))
         return run
 
     @property
@@ -314,19 +313,6 @@ class PluginSet:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
-
-
-def _read_recall(path: Path | None) -> dict | None:
-    """A recall file as a mapping; PluginError naming the file if it cannot be read."""
-    if path is None:
-        return None
-    try:
-        data = json.loads(Path(path).read_text())
-    except (OSError, ValueError) as exc:
-        raise PluginError(f"the perception's recall file {path}: {exc}") from None
-    if not isinstance(data, dict) or not isinstance(data.get("categories", {}), dict):
-        raise PluginError(f"the perception's recall file {path}: not a {{'default', 'categories'}} mapping")
-    return data
 
 
 def _close_one(session: zenoh.Session) -> None:

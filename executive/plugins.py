@@ -22,6 +22,7 @@ is ``executive eval planners``); each is a :class:`Command`.
 from __future__ import annotations
 
 import argparse
+import json
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from importlib import metadata
@@ -342,6 +343,20 @@ def perception_recall_file(names: Mapping[str, str]) -> Path | None:
     except PluginError:  # a remote perception need not be installed here
         return None
     return getattr(perception, "RECALL_FILE", None)
+
+
+def read_recall_file(path: str | Path | None) -> dict | None:
+    """A perception's recall file as a mapping (None for None); PluginError naming the file if it
+    cannot be read."""
+    if path is None:
+        return None
+    try:
+        data = json.loads(Path(path).read_text())
+    except (OSError, ValueError) as exc:
+        raise PluginError(f"the perception's recall file {path}: {exc}") from None
+    if not isinstance(data, dict) or not isinstance(data.get("categories", {}), dict):
+        raise PluginError(f"the perception's recall file {path}: not a {{'default', 'categories'}} mapping")
+    return data
 
 
 def with_perception_recall(names: Mapping[str, str], options: Mapping[str, Mapping[str, Any]],

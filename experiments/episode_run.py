@@ -11,7 +11,6 @@ from the scene's ground truth (:func:`choose_targets`).
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from pathlib import Path
 from typing import Any
@@ -122,23 +121,22 @@ class EpisodeBus:
 
     def __init__(self, robot, systems: dict[str, tuple[str, str]], noise: str, success_rates=None):
         from executive.hosting import PluginSet
-        from executive.plugins import load_plugin, perception_recall_file, plugin_class
+        from executive.plugins import load_plugin, perception_recall_file, read_recall_file, with_perception_recall
 
         planners, perceptions = {}, {}
         # each system's planner, under the key of its planner and its perception's recall: a
-        # planner that models perception reads the measured recall of the system's perception
+        # planner that models perception reads the measured recall of the system's perception,
+        # as `executive run` gives it
         self.planner_keys: dict[str, str] = {}
         self.recalls: dict[str, dict | None] = {}
         for name, (perception, planner) in systems.items():
-            recall = perception_recall_file({"perception": perception})
-            option = getattr(plugin_class("planner", planner), "RECALL_OPTION", None)
-            key = planner if recall is None or option is None else f"{planner}@{perception}"
+            options = with_perception_recall({"perception": perception, "planner": planner}, {}).get("planner", {})
+            key = f"{planner}@{perception}" if options else planner
             self.planner_keys[name] = key
-            self.recalls[name] = json.loads(Path(recall).read_text()) if recall is not None else None
+            self.recalls[name] = read_recall_file(perception_recall_file({"perception": perception}))
             if key not in planners:
-                options = {"success_rates_file": str(success_rates)} if success_rates and planner.startswith("hsrn") else {}
-                if key != planner:
-                    options[option] = str(recall)
+                if success_rates and planner.startswith("hsrn"):
+                    options["success_rates_file"] = str(success_rates)
                 planners[key] = load_plugin("planner", planner, **options)
             if perception not in perceptions:
                 options = {"noise": noise} if perception == "oracle" else {}
