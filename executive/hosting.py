@@ -217,8 +217,10 @@ class PluginSet:
             if private:
                 private_session = open_private_session(bus.get("config_file"), [endpoint] if endpoint else ())
                 sessions.append(private_session)
+            # a child's log outlives the run in its output directory (the socket's goes with it)
+            log_dir = report_dir if report_dir is not None else socket_dir
             for kind in apart_kinds:  # first: they start while the others load here
-                children.append(ApartPlugin(kind, names[kind], options.get(kind, {}), endpoint, socket_dir, namespace,
+                children.append(ApartPlugin(kind, names[kind], options.get(kind, {}), endpoint, log_dir, namespace,
                                             prefix, limits.max_request_bytes, limits.max_objects, names))
             if remote or public:
                 why = f"--remote {','.join(sorted(remote))}" if remote else f"--expose {','.join(public)}"

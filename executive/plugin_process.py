@@ -25,17 +25,19 @@ class ApartPlugin:
     """One embedded plugin served by an ``executive serve`` child process of the run, connected
     to the run's private session over its owner-only Unix socket ``endpoint``.
 
-    The child's output goes to ``<directory>/<kind>.log``.  It ends with the run: :meth:`stop`
+    The child's output goes to ``<log_dir>/<kind>.log`` (the run's output directory, so that it
+    outlives the run and its socket's directory).  It ends with the run: :meth:`stop`
     at the run's close, and by itself should the run's process die (its stdin, a pipe from the
     run, closes: ``executive serve --until-stdin-closes``).  It has its own process group, so a
     Ctrl-C at the terminal reaches the run, which halts the tree first.
     """
 
-    def __init__(self, kind: str, name: str, options: Mapping[str, Any], endpoint: str, directory: str,
+    def __init__(self, kind: str, name: str, options: Mapping[str, Any], endpoint: str, log_dir: str | Path,
                  namespace: str, prefix: str, max_request_bytes: int, max_objects: int, peers: Mapping[str, str]):
         self.kind, self.name = kind, name
         self.privileged = plugin_class(kind, name).PRIVILEGED
-        self.log_path = Path(directory) / f"{kind}.log"
+        self.log_path = Path(log_dir) / f"{kind}.log"
+        self.log_path.parent.mkdir(parents=True, exist_ok=True)
         spec = name if ":" in name else f"{kind}.{name}"
         argv = [sys.executable, "-m", "executive.cli", "serve", spec, "--connect", endpoint,
                 "--namespace", namespace, "--prefix", prefix, "--until-stdin-closes",

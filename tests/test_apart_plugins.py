@@ -99,6 +99,8 @@ def test_a_run_whose_child_cannot_start_ends_with_the_childs_error(run_cli, tmp_
     last = result.stderr.strip().splitlines()[-1]
     assert last.startswith("error: ") and "no_such_option" in last and "exited with code" in last
     assert "Traceback" not in result.stderr
+    # the child's own output outlives the run, in the run's output directory
+    assert "no_such_option" in (tmp_path / "perception.log").read_text()
     if result.returncode == 1:  # the tree had started: the report says what ended it
         summary = json.loads((tmp_path / "summary.json").read_text())
         assert summary["status"] == "ERROR" and "no_such_option" in summary["failures"][-1]
