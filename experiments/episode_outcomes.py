@@ -255,12 +255,12 @@ def write_index(out: Path, markdown: list[str], episodes: list[dict]) -> None:
 
 
 def write_table3(args, episodes, tasks, planners, wall: float, privileged=("oracle",), systems=None,
-                 peak_mb: float | None = None, merged_from=None, fleet=None) -> None:
+                 peak_mb: float | None = None, merged_from=None, fleet=None, selected_from=None) -> None:
     """``table3.json``, ``table3.md``, ``table3.png`` and ``index.html`` under ``args.out`` from ``episodes``.
 
     ``args``: the run's settings (noise, scenes, seed, scene_seeds, shard, objects, scene_set,
     success_rates, max_grasps, image_size); a merge passes its runs' summed wall time, largest
-    peak memory and folders.
+    peak memory and folders, and how many scenes they held where it kept fewer.
     """
     import resource
 
@@ -295,6 +295,8 @@ def write_table3(args, episodes, tasks, planners, wall: float, privileged=("orac
               "wall_s_per_episode": round(wall / max(len(episodes), 1), 1), "peak_rss_mb": round(peak_mb, 1)}
     if merged_from:
         result["merged_from"] = list(merged_from)
+    if selected_from:
+        result["selected_from_scenes"] = selected_from
     spread = subset_spread(episodes, args.scene_seeds, tasks, planners, ours, baselines) if baselines else {}
     if spread:
         result["subsets"] = spread
@@ -309,7 +311,10 @@ def write_table3(args, episodes, tasks, planners, wall: float, privileged=("orac
         scenes = f"{args.scenes} scenes of {args.objects} objects from seed {args.seed}"
     else:
         scenes = f"scenes {', '.join(map(str, seeds))} of {args.objects} objects"
-    if merged_from:
+    if selected_from:
+        scenes += (f" (taken from {'a run' if len(merged_from or ()) < 2 else 'runs'} of {selected_from} scenes; "
+                   f"wall time its share)")
+    elif merged_from:
         scenes += f" (merged from {len(merged_from)} runs)"
     lines = ["# Table III: closed-loop episodes (simulated UR5e)", "",
              f"Perception: **{perception_note}**" + (f", oracle noise {args.noise}. " if privileged else ". ") +

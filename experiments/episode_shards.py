@@ -4,7 +4,9 @@ Every episode depends on its own scene seed only (the robot's reset starts each 
 so the scenes of one run can be run anywhere, in any grouping: shard K of N takes every N-th
 scene seed from the K-th on, and merging the shards' outputs gives the unsplit run's episodes, in
 its order, and so its table.  A merge also joins runs of other seed ranges with the same settings
-(``--seed 0 --scenes 6`` and ``--seed 6 --scenes 6`` make ``--seed 0 --scenes 12``).
+(``--seed 0 --scenes 6`` and ``--seed 6 --scenes 6`` make ``--seed 0 --scenes 12``), and
+takes a run's first scenes alone (the 12-scene table of a 48-scene run is the table a
+``--scenes 12`` run writes).
 """
 
 from __future__ import annotations
@@ -55,11 +57,12 @@ def _read_run(folder: Path) -> tuple[dict, list[dict]]:
     return result, json.loads(episodes.read_text())
 
 
-def merge_runs(folders: list[Path], out: Path) -> tuple[dict, list[dict]]:
+def merge_runs(folders: list[Path], out: Path, only_seeds: list[int] | None = None) -> tuple[dict, list[dict]]:
     """The merged settings and episodes of the runs in ``folders``, in an unsplit run's order.
 
     Refuses runs whose settings differ or whose scene seeds overlap (a scene run twice would count
-    twice).  Copies each run's per-episode reports (``episodes/``) under ``out``.
+    twice).  With ``only_seeds``, keeps those scenes alone (each must be in one of the runs) and
+    the runs' wall time in proportion.  Copies the kept episodes' reports (``episodes/``) under ``out``.
     """
     if not folders:
         raise ValueError("--merge needs at least one run folder")
@@ -77,15 +80,38 @@ def merge_runs(folders: list[Path], out: Path) -> tuple[dict, list[dict]]:
             seen[seed] = folder
         episodes += run_episodes
     tasks, planners = settings["tasks"], list(settings["systems"])
+    run_episodes_count = len(episodes)
+    if only_seeds is not None:
+        absent = [seed for seed in only_seeds if seed not in seen]
+        if absent:
+            raise ValueError(f"scene {absent[0]} is in none of the runs (they hold scenes {_ranges(sorted(seen))})")
+        seen = {seed: seen[seed] for seed in only_seeds}
+        episodes = [e for e in episodes if e["seed"] in seen]
     episodes.sort(key=lambda e: (e["seed"], tasks.index(e["task"]), planners.index(e["planner"])))
     seeds = sorted(seen)
     merged = {key: settings[key] for key in SETTINGS}
     merged.update(scene_seeds=seeds, scenes=len(seeds), first_seed=seeds[0] if seeds else 0,
                   privileged=sorted({p for _, r, _ in runs for p in r.get("privileged", [])}),
-                  wall_s=round(sum(r["wall_s"] for _, r, _ in runs), 1),
+                  wall_s=round(sum(r["wall_s"] for _, r, _ in runs) * len(episodes) / max(run_episodes_count, 1), 1),
                   peak_rss_mb=max(r["peak_rss_mb"] for _, r, _ in runs), merged_from=[str(f) for f, _, _ in runs])
+    if only_seeds is not None:
+        merged["selected_from"] = run_episodes_count // max(len(tasks) * len(planners), 1)
     for folder, _, _ in runs:
         reports = Path(folder) / "episodes"
         if reports.is_dir() and reports.resolve() != (out / "episodes").resolve():
-            shutil.copytree(reports, out / "episodes", dirs_exist_ok=True)
+            kept = {f"scene{seed:02d}_" for seed in seen}
+            shutil.copytree(reports, out / "episodes", dirs_exist_ok=True,
+                            ignore=lambda d, names: [n for n in names if Path(d) == reports
+                                                     and not any(n.startswith(k) for k in kept)])
     return merged, episodes
+
+
+def _ranges(seeds: list[int]) -> str:
+    """``[0, 1, 2, 5]`` -> ``"0-2, 5"``."""
+    parts: list[str] = []
+    for seed in seeds:
+        if parts and seed == int(parts[-1].split("-")[-1]) + 1:
+            parts[-1] = f"{parts[-1].split('-')[0]}-{seed}"
+        else:
+            parts.append(str(seed))
+    return ", ".join(parts)

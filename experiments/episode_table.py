@@ -54,7 +54,9 @@ class EvalEpisodes(Command):
     help = "closed-loop episodes on the simulated UR5e for ST, MT, TC and each planner (paper Table III)"
 
     def add_arguments(self, parser: argparse.ArgumentParser) -> None:
-        parser.add_argument("--scenes", type=int, default=12, help="number of scenes (default: 12, as the paper)")
+        parser.add_argument("--scenes", type=int, default=None,
+                            help="number of scenes (default: 12, as the paper); with --merge, keep only the "
+                                 "--scenes from --seed of the runs (the first 12 of a 48-scene run)")
         parser.add_argument("--seed", type=int, default=0, help="first scene seed")
         parser.add_argument("--tasks", default="ST,MT,TC", help="tasks, comma-separated (default: ST,MT,TC)")
         parser.add_argument("--planners", default="traversal,hsrn_pomdp",
@@ -99,6 +101,7 @@ class EvalEpisodes(Command):
     def run(self, args: argparse.Namespace) -> int:
         if args.merge:
             return self._merge(args)
+        args.scenes = 12 if args.scenes is None else args.scenes
         from plugins.robots.sapien_ur5e.robot_plugin import SapienUR5eRobot
 
         tasks = [t.strip() for t in args.tasks.split(",") if t.strip()]
@@ -173,7 +176,10 @@ class EvalEpisodes(Command):
         """``--merge DIR ...``: the runs' episodes in one table under ``--out``, as one run would write it."""
         args.out.mkdir(parents=True, exist_ok=True)
         try:
-            merged, episodes = merge_runs(args.merge, args.out)
+            if args.scenes is not None and args.scenes < 1:
+                raise ValueError("--scenes must be at least 1")
+            only = shard_seeds(args.seed, args.scenes) if args.scenes is not None else None
+            merged, episodes = merge_runs(args.merge, args.out, only)
         except ValueError as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 2
@@ -183,5 +189,6 @@ class EvalEpisodes(Command):
                                       **{k: merged[k] for k in ("scenes", "scene_seeds", "noise", "objects", "scene_set",
                                                                 "success_rates", "max_grasps", "image_size")})
         write_table3(settings, episodes, merged["tasks"], list(systems), merged["wall_s"], merged["privileged"], systems,
-                    peak_mb=merged["peak_rss_mb"], merged_from=merged["merged_from"])
+                    peak_mb=merged["peak_rss_mb"], merged_from=merged["merged_from"],
+                    selected_from=merged.get("selected_from"))
         return 0

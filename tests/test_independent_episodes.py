@@ -95,6 +95,29 @@ def test_the_merge_command_writes_the_table_of_its_runs(tmp_path):
     assert run_command(EvalEpisodes, ["--merge", str(first), str(first), "--out", str(tmp_path / "twice")]) == 2
 
 
+def test_a_merge_with_scenes_tabulates_a_runs_first_scenes_alone(tmp_path):
+    from experiments.episode_table import EvalEpisodes
+
+    episodes = [_episode(seed, "ST", planner, grasps=1 + seed) for seed in range(4) for planner in ("traversal", "hsrn_pomdp")]
+    run = _write_run(tmp_path / "run4", [0, 1, 2, 3], episodes, tasks=["ST"])
+    (run / "episodes").mkdir()
+    for seed in (1, 3):
+        (run / "episodes" / f"scene{seed:02d}_ST_traversal").mkdir()
+    merged, kept = merge_runs([run], tmp_path / "out", only_seeds=[0, 1])
+    assert [e["seed"] for e in kept] == [0, 0, 1, 1] and merged["scene_seeds"] == [0, 1]
+    assert merged["wall_s"] == 50.0 and merged["selected_from"] == 4  # half the episodes, half the run's wall time
+    assert (tmp_path / "out" / "episodes" / "scene01_ST_traversal").is_dir()
+    assert not (tmp_path / "out" / "episodes" / "scene03_ST_traversal").exists()
+    with pytest.raises(ValueError, match="scene 4 is in none of the runs .*0-3"):
+        merge_runs([run], tmp_path / "out", only_seeds=[3, 4])
+    out = tmp_path / "first2"
+    assert run_command(EvalEpisodes, ["--merge", str(run), "--scenes", "2", "--out", str(out)]) == 0
+    table = json.loads((out / "table3.json").read_text())
+    assert table["table"]["ST"]["traversal"]["mean_grasps"] == 1.5 and table["scene_seeds"] == [0, 1]
+    assert "2 scenes of 3-6 objects from seed 0 (taken from a run of 4 scenes" in (out / "table3.md").read_text()
+    assert run_command(EvalEpisodes, ["--merge", str(run), "--scenes", "0", "--out", str(out)]) == 2
+
+
 def test_seeding_motion_makes_rrt_paths_and_ik_restarts_repeat():
     pytest.importorskip("mplib")
     from plugins.robots.sapien_ur5e.motion import MotionPlanner, seed_motion
