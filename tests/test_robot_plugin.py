@@ -630,6 +630,31 @@ def test_a_side_grasp_presses_a_vessel_with_a_bounded_squeeze_not_the_force_limi
     assert close_target(glass) == pytest.approx(0.0375 - SIDE_SQUEEZE_DEPTH)
     assert close_target(_candidate()) == JAW_CLOSE_TARGET  # a body from above: the force limit
     assert close_target(glass, cutlery=True) == 0.0
+    banana = dataclasses.replace(_candidate(), squeeze_width=0.034)  # a lying body from above
+    assert close_target(banana) == pytest.approx(0.017 - SIDE_SQUEEZE_DEPTH)
+
+
+def test_a_banana_pressed_with_a_bounded_squeeze_holds_through_the_lift():
+    # isolated trial 15: squeezed with the force limit, the pads sank into the banana in the
+    # solver (the jaws went on closing from 35 mm to 8 mm), it turned 40 degrees in the grip and
+    # slipped out in the lift
+    from plugins.robots.sapien_ur5e.grasp.candidate import GraspView
+    from plugins.robots.sapien_ur5e.grasp.top_down import top_down_centre
+    from plugins.robots.sapien_ur5e.robot_plugin import SapienUR5eRobot
+
+    robot = SapienUR5eRobot(objects=1)
+    try:
+        robot.reset(SceneSpec(seed=15, options={"isolated": "banana"}))
+        robot.observe()
+        [banana] = robot.ground_truth().objects
+        view = GraspView.of(robot._observation, "banana", banana.bbox, robot_xy=robot._arm.base_xy())
+        diameter = robot.env.plan.objects[banana.id].model.height  # lying on its side: its height is its thickness
+        assert top_down_centre(view)[0].squeeze_width == pytest.approx(diameter, abs=0.006)
+        result = robot.execute(GraspAction(object=banana.id, category="banana", bbox=banana.bbox, destination="target"))
+        assert result.success, result.failure_reason
+        assert robot.placements.get(banana.id) == "target"
+    finally:
+        robot.close()
 
 
 def test_a_glass_taken_from_the_side_leaves_the_gripper_over_the_bin():

@@ -48,6 +48,8 @@ def close_target(candidate, cutlery: bool = False) -> float:
         return CUTLERY_SQUEEZE_TARGET
     if candidate.kind == "side" and candidate.object_width is not None:
         return max(JAW_CLOSE_TARGET, candidate.object_width / 2 - SIDE_SQUEEZE_DEPTH)
+    if candidate.squeeze_width is not None:
+        return max(JAW_CLOSE_TARGET, candidate.squeeze_width / 2 - SIDE_SQUEEZE_DEPTH)
     return JAW_CLOSE_TARGET
 
 

@@ -62,6 +62,9 @@ class GraspCandidate:
     # the object's width between the jaws from the depth points (None where the jaws do not
     # close on its body: rim pinch, cutlery); a body grasp that closes far tighter holds a wall
     object_width: float | None = None
+    # the body's width where the pads meet it, for a grasp that presses with a bounded squeeze
+    # (None: the jaws squeeze at their force limit)
+    squeeze_width: float | None = None
     # False: the fingers would run into something on their way in (the outer bowl around a
     # nested one), and a rim pinch from above goes first
     path_clear: bool = True

@@ -41,6 +41,12 @@ SURROUNDINGS_MAX_FINGERTIPS_DEFAULT = 0.02
 # the fingertips meet the body low on its flank and, closing, squeeze it out sideways; pads this
 # much higher hold it (measured per category, isolated instances)
 LYING_BODY_RAISE = {"lemon": 0.020, "bread": 0.028}
+# bodies pressed with a bounded squeeze (the jaws aim ``arm.SIDE_SQUEEZE_DEPTH`` inside the width
+# the depth points show across the jaws at the grasp, not past closed at the force limit): at the
+# limit the pads sink into a banana in the solver, it turns in the grip and slips out in the lift
+BOUNDED_SQUEEZE = ("banana", "lemon")
+LOCAL_SLAB = 0.01  # m either side of the grasp along the pads: the points that give the local width
+LOCAL_LOW_SHARE = 0.25
 ROUND_FROM_ABOVE = ("apple", "orange", "pear")  # any jaw direction holds these alike
 JAW_TURNS_DEG = (0.0, 30.0, 60.0, 90.0, 120.0, 150.0)  # the jaw directions tried for them
 JAW_TURN_TIE = 0.003  # m: a turn must find the fingers' path this much lower to be taken
@@ -104,8 +110,28 @@ def top_down_centre(view: GraspView) -> list[GraspCandidate]:
         rotation = frame(np.array([0.0, 0.0, -1.0]), -closing)
     if not width + 0.01 <= MAX_STROKE:
         raise GraspError(f"the object is {1000 * float(width):.0f} mm wide, more than the jaws open")
+    squeeze = (_local_width(measure, max(table_height + LOCAL_LOW_SHARE * height, position[2] - PAD_HALF_LENGTH),
+                            position, closing) if category in BOUNDED_SQUEEZE else None)
     return measured_candidates(position, rotation, opening, "top_down", measure,
-                               object_width=None if category in CUTLERY else float(width))
+                               object_width=None if category in CUTLERY else float(width), squeeze_width=squeeze)
+
+
+def _local_width(measure: ObjectMeasure, low_z: float, position, closing) -> float | None:
+    """The body's extent along ``closing`` in a slab across the grasp, over ``low_z`` (None: too few points).
+
+    ``low_z``: the fingertips, whose pads meet the widest part above them, but no lower than the
+    body's lowest quarter, where the depth image's mixed pixels at its outline fall, between the
+    body and the table far beside it.
+    """
+    jaw = np.asarray(closing[:2], dtype=float)
+    jaw = jaw / max(float(np.linalg.norm(jaw)), 1e-9)
+    points = measure.points[measure.points[:, 2] > low_z]
+    rel = points[:, :2] - np.asarray(position[:2])
+    slab = rel[np.abs(rel @ np.array([-jaw[1], jaw[0]])) < LOCAL_SLAB]
+    if len(slab) < 10:
+        return None
+    lo, hi = np.percentile(slab @ jaw, [2, 98])
+    return float(hi - lo)
 
 
 def _surroundings(view: GraspView, measure: ObjectMeasure) -> np.ndarray:
