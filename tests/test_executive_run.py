@@ -356,6 +356,18 @@ def test_a_signal_halts_the_run_and_keeps_its_report(tmp_path, sig, code):
     assert any(e["id"] == "ExecuteGrasp" and e["from"] == "RUNNING" and e["to"] == "IDLE" for e in log)  # halted
 
 
+def test_a_failed_grasp_that_moved_something_is_not_retried_from_the_old_frame(run_cli, tmp_path):
+    # the spoon's first grasp fails but drags the knife off the table: the scene changed, so the
+    # next grasp comes from a fresh look and a new plan, not the retry of the old one
+    result = run_cli("run", "trees/clear_table.xml", *DOUBLE_PLUGINS, "-o", "robot.drags=spoon", "--out", str(tmp_path))
+    assert result.returncode == 0, result.stderr
+    grasps = [json.loads(p.read_text()) for p in sorted((tmp_path / "steps").glob("grasp_*.json"))]
+    [failed] = [k for k, g in enumerate(grasps) if not g["result"]["success"]]
+    assert grasps[failed]["result"]["moved"]  # it moved the knife
+    assert grasps[failed + 1]["plan"] != grasps[failed]["plan"]  # replanned from a fresh look
+    assert summary_of(result)["grasps"] == len(grasps)
+
+
 def test_the_robot_giving_up_on_an_object_leaves_it_be_and_the_task_ends_with_its_reason(run_cli, tmp_path):
     # the apple is out of reach: the robot says it gives up; the plans leave the apple be, the
     # rest of the table is cleared, and then the task ends with the robot's reason instead of

@@ -80,9 +80,13 @@
                   <Script code="grasps += 1"/>
                   <ExecuteGrasp plan="{plan}" scene="{scene}" result="{grasp_result}" removed="{removed}"/>
                 </Sequence>
-                <!-- no second try of an object the robot just gave up on -->
+                <!-- no second try of an object the robot just gave up on, nor of a grasp that
+                     moved something: the scene changed, and the next step looks afresh -->
                 <Inverter>
-                  <GraspNotAbandoned result="{grasp_result}"/>
+                  <Sequence>
+                    <GraspNotAbandoned result="{grasp_result}"/>
+                    <GraspMovedNothing result="{grasp_result}"/>
+                  </Sequence>
                 </Inverter>
               </Fallback>
             </RetryUntilSuccessful>

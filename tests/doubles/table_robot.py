@@ -44,10 +44,13 @@ class TableRobot(RobotPlugin):
     without changing the scene, as a slipped grasp would.  ``execute_delay_s`` makes a grasp take
     wall time, so that tests can kill the node mid-request.  ``unreachable`` (comma-separated
     category names) are objects it gives up on at once, as a robot does on one out of reach.
+    ``drags`` (category names): the first grasp of such an object fails but drags the last other
+    object off the table, as a grasp that caught a neighbour's wall does.
     """
 
-    def __init__(self, fail_grasps: int = 0, execute_delay_s: float = 0.0, unreachable: str = ""):
+    def __init__(self, fail_grasps: int = 0, execute_delay_s: float = 0.0, unreachable: str = "", drags: str = ""):
         self.fail_grasps = int(fail_grasps)
+        self.drags = {c.strip() for c in str(drags).split(",") if c.strip()}
         self.unreachable = {c.strip() for c in str(unreachable).split(",") if c.strip()}
         self.execute_delay_s = float(execute_delay_s)
         self.scene = SceneGraph.from_dict(DEFAULT_SCENE)
@@ -80,6 +83,13 @@ class TableRobot(RobotPlugin):
             return GraspResult(success=False, failure_reason=f"out of reach: the {action.category} is too far",
                                gave_up=True)
         lifted = self._stable_closure(action.object)
+        if action.category in self.drags:
+            self.drags.discard(action.category)
+            dragged = [o.id for o in self.scene.objects if o.id not in lifted][-1:]
+            names = [f"{self.scene.object(o).category}_{o}" for o in dragged]
+            self._take_off(set(dragged))
+            return GraspResult(success=False, duration_s=6.0, failure_reason="the gripper closed on nothing",
+                               moved=tuple(names))
         blockers = [r.child for o in lifted for r in self.scene.children(o) if r.child not in lifted]
         if blockers:
             return GraspResult(success=False, duration_s=5.0, failure_reason=f"object {blockers[0]} lies on it")
@@ -87,11 +97,14 @@ class TableRobot(RobotPlugin):
             self.fail_grasps -= 1
             return GraspResult(success=False, duration_s=8.0, failure_reason="gripper closed on nothing")
         names = [f"{self.scene.object(o).category}_{o}" for o in sorted(lifted)]
-        self.scene = SceneGraph(
-            objects=tuple(o for o in self.scene.objects if o.id not in lifted),
-            relations=tuple(r for r in self.scene.relations if r.parent not in lifted and r.child not in lifted),
-        )
+        self._take_off(lifted)
         return GraspResult(success=True, duration_s=10.0, moved=tuple(names))
+
+    def _take_off(self, ids: set[int]) -> None:
+        self.scene = SceneGraph(
+            objects=tuple(o for o in self.scene.objects if o.id not in ids),
+            relations=tuple(r for r in self.scene.relations if r.parent not in ids and r.child not in ids),
+        )
 
     def ground_truth(self) -> SceneGraph:
         return self.scene
