@@ -634,6 +634,27 @@ def test_a_side_grasp_presses_a_vessel_with_a_bounded_squeeze_not_the_force_limi
     assert close_target(banana) == pytest.approx(0.017 - SIDE_SQUEEZE_DEPTH)
 
 
+def test_a_plate_rim_grasp_brings_its_inner_pad_down_inside_the_foot():
+    # isolated trial 4: opened 60 mm, the inner pad came down on the plate's wall outside its
+    # foot, tipped the plate 13 degrees, and the jaws closed on nothing
+    from plugins.robots.sapien_ur5e.grasp.candidate import GraspView
+    from plugins.robots.sapien_ur5e.grasp.rim import plate_rim
+    from plugins.robots.sapien_ur5e.robot_plugin import SapienUR5eRobot
+
+    robot = SapienUR5eRobot(objects=1)
+    try:
+        robot.reset(SceneSpec(seed=4, options={"isolated": "plate"}))
+        robot.observe()
+        [plate] = robot.ground_truth().objects
+        view = GraspView.of(robot._observation, "plate", plate.bbox, robot_xy=robot._arm.base_xy())
+        assert plate_rim(view)[0].opening == pytest.approx(0.09)
+        result = robot.execute(GraspAction(object=plate.id, category="plate", bbox=plate.bbox, destination="target"))
+        assert result.success, result.failure_reason
+        assert robot.placements.get(plate.id) == "target"
+    finally:
+        robot.close()
+
+
 def test_a_banana_pressed_with_a_bounded_squeeze_holds_through_the_lift():
     # isolated trial 15: squeezed with the force limit, the pads sank into the banana in the
     # solver (the jaws went on closing from 35 mm to 8 mm), it turned 40 degrees in the grip and

@@ -19,7 +19,13 @@ __all__ = ["plate_rim", "rim_pinch", "rim_circle", "cut_off"]
 
 TABLE_CLEARANCE = 0.006  # fingertips stay this far above the table
 RIM_INSET = 0.012  # the pads straddle the rim this far in from the plate's edge
-RIM_OPENING = 0.06
+# how wide the jaws open for the rim grasp: a plate's wall is 35-65 mm wide (its foot 55-70 % of
+# its radius), and the inner pad must come down inside the foot, where pressing on the floor
+# cannot tip the plate (at 60 mm it landed on the wall outside the foot on 7 of 40 plates, tipped
+# the plate 13 degrees and closed on nothing); a saucer's foot is small and what it carries
+# stands on it, so its inner pad stays near the rim
+RIM_OPENING = {"plate": 0.09}
+RIM_OPENING_DEFAULT = 0.06
 # a top-rim pinch (nothing to carry): fingertips this far under the measured top, less than the
 # 6 mm a nested plate sits above the one under it plus its rim, so only the top plate is held
 RIM_TOP_FINGERTIPS = 0.005
@@ -56,7 +62,8 @@ def plate_rim(view: GraspView) -> list[GraspCandidate]:
     z = max(low_tcp, measure.top - RIM_TOP_FINGERTIPS + PAD_HALF_LENGTH) if top_only else low_tcp
     position = np.array([point[0], point[1], z])
     rotation = frame(np.array([0.0, 0.0, -1.0]), np.array([radial[0], radial[1], 0.0]))
-    return measured_candidates(position, rotation, min(MAX_STROKE, RIM_OPENING), "rim", measure)
+    opening = RIM_OPENING.get(view.category, RIM_OPENING_DEFAULT)
+    return measured_candidates(position, rotation, min(MAX_STROKE, opening), "rim", measure)
 
 
 def rim_pinch(view: GraspView) -> list[GraspCandidate]:
