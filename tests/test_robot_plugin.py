@@ -634,6 +634,23 @@ def test_a_side_grasp_presses_a_vessel_with_a_bounded_squeeze_not_the_force_limi
     assert close_target(banana) == pytest.approx(0.017 - SIDE_SQUEEZE_DEPTH)
 
 
+def test_a_side_grasp_comes_down_to_its_pre_grasp_from_above_and_leaves_the_cup_standing():
+    # isolated cup trial 3003: the path straight to the low pre-grasp swept the hand through the
+    # cup (the planner knows the table and the bins only) and knocked it onto its side
+    from plugins.robots.sapien_ur5e.robot_plugin import SapienUR5eRobot
+
+    robot = SapienUR5eRobot(objects=1)
+    try:
+        robot.reset(SceneSpec(seed=3003, options={"isolated": "cup"}))
+        robot.observe()
+        [cup] = robot.ground_truth().objects
+        result = robot.execute(GraspAction(object=cup.id, category="cup", bbox=cup.bbox, destination="target"))
+        assert result.success, result.failure_reason
+        assert robot.placements.get(cup.id) == "target"
+    finally:
+        robot.close()
+
+
 def test_a_plate_rim_grasp_brings_its_inner_pad_down_inside_the_foot():
     # isolated trial 4: opened 60 mm, the inner pad came down on the plate's wall outside its
     # foot, tipped the plate 13 degrees, and the jaws closed on nothing

@@ -23,6 +23,10 @@ __all__ = ["Arm", "PREGRASP_DISTANCE"]
 
 OBSERVE_TOLERANCE = 0.02  # rad: the arm counts as at the observation pose within this
 PREGRASP_DISTANCE = 0.10
+# a side grasp's pre-grasp pose is low beside the object: the arm goes first this far above it
+# and then straight down, since a path straight there can sweep the hand through the object
+# (the planner knows the table and the bins, not the tableware) and knock a cup over
+ABOVE_SIDE_PREGRASP = 0.12
 LIFT_HEIGHT = 0.15
 CARRY_HEIGHT = 0.22
 CARRY_SPEED_SCALE = 0.5
@@ -159,7 +163,10 @@ class Arm:
         """Open, approach, close and lift; whether the jaws still hold something after the lift."""
         agent = self.env.agent
         self._jaws(candidate.opening / 2)
-        self._run(self.planner.plan_to_qpos(agent.arm_qpos(), q_pre))
+        if candidate.kind == "side":
+            self._to_side_pregrasp(candidate, q_pre)
+        else:
+            self._run(self.planner.plan_to_qpos(agent.arm_qpos(), q_pre))
         self._run(self._line(agent.arm_qpos(), candidate.pose()))
         self._jaws(close_target(candidate, cutlery))
         closed = agent.gripper_opening()
@@ -185,6 +192,20 @@ class Arm:
             self._jaws(candidate.opening / 2)
             return False
         return True
+
+    def _to_side_pregrasp(self, candidate, q_pre) -> None:
+        """To a side grasp's pre-grasp pose from above it (:data:`ABOVE_SIDE_PREGRASP`), else straight there."""
+        agent = self.env.agent
+        p, q = candidate.offset(PREGRASP_DISTANCE)
+        q_above = self.planner.ik((p + np.array([0.0, 0.0, ABOVE_SIDE_PREGRASP]), q), seed=q_pre)
+        if q_above is not None:
+            self._run(self.planner.plan_to_qpos(agent.arm_qpos(), q_above))
+            try:
+                self._run(self._line(agent.arm_qpos(), (p, q)))
+                return
+            except PlanningError:
+                pass  # no straight way down (a singularity): the planner's path from here
+        self._run(self.planner.plan_to_qpos(agent.arm_qpos(), q_pre))
 
     def carry_and_release(self, candidate, destination: str, detail: dict) -> None:
         """Over the bin of ``destination`` ("target" or "non_target") and open."""
