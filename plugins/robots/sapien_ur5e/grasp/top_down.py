@@ -46,7 +46,7 @@ LYING_BODY_RAISE = {"lemon": 0.020, "bread": 0.028}
 # limit the pads sink into a banana in the solver, it turns in the grip and slips out in the lift
 BOUNDED_SQUEEZE = ("banana", "lemon")
 LOCAL_SLAB = 0.01  # m either side of the grasp along the pads: the points that give the local width
-LOCAL_LOW_SHARE = 0.25
+LOCAL_LOW_SHARE = 0.25  # and above this share of its height: the outline's mixed depth pixels lie lower
 ROUND_FROM_ABOVE = ("apple", "orange", "pear")  # any jaw direction holds these alike
 JAW_TURNS_DEG = (0.0, 30.0, 60.0, 90.0, 120.0, 150.0)  # the jaw directions tried for them
 JAW_TURN_TIE = 0.003  # m: a turn must find the fingers' path this much lower to be taken
