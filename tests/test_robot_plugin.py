@@ -8,6 +8,8 @@ test is deterministic).
 
 from __future__ import annotations
 
+import contextlib
+
 import numpy as np
 import pytest
 
@@ -634,65 +636,55 @@ def test_a_side_grasp_presses_a_vessel_with_a_bounded_squeeze_not_the_force_limi
     assert close_target(banana) == pytest.approx(0.017 - SIDE_SQUEEZE_DEPTH)
 
 
-def test_a_side_grasp_comes_down_to_its_pre_grasp_from_above_and_leaves_the_cup_standing():
-    # isolated cup trial 3003: the path straight to the low pre-grasp swept the hand through the
-    # cup (the planner knows the table and the bins only) and knocked it onto its side
+@contextlib.contextmanager
+def _isolated(category: str, trial_seed: int):
+    """(robot, the object, its GraspView) of an isolated trial as `executive calibrate grasps` sets it up."""
+    from plugins.robots.sapien_ur5e.grasp.candidate import GraspView
     from plugins.robots.sapien_ur5e.robot_plugin import SapienUR5eRobot
 
     robot = SapienUR5eRobot(objects=1)
     try:
-        robot.reset(SceneSpec(seed=3003, options={"isolated": "cup"}))
+        robot.reset(SceneSpec(seed=trial_seed, options={"isolated": category}))
         robot.observe()
-        [cup] = robot.ground_truth().objects
-        result = robot.execute(GraspAction(object=cup.id, category="cup", bbox=cup.bbox, destination="target"))
-        assert result.success, result.failure_reason
-        assert robot.placements.get(cup.id) == "target"
+        [obj] = robot.ground_truth().objects
+        yield robot, obj, GraspView.of(robot._observation, category, obj.bbox, robot_xy=robot._arm.base_xy())
     finally:
         robot.close()
+
+
+def _fetched(robot, obj) -> None:
+    result = robot.execute(GraspAction(object=obj.id, category=obj.category, bbox=obj.bbox, destination="target"))
+    assert result.success, result.failure_reason
+    assert robot.placements.get(obj.id) == "target"
+
+
+def test_a_side_grasp_comes_down_to_its_pre_grasp_from_above_and_leaves_the_cup_standing():
+    # isolated cup trial 3003: the path straight to the low pre-grasp swept the hand through the
+    # cup (the planner knows the table and the bins only) and knocked it onto its side
+    with _isolated("cup", 3003) as (robot, cup, _):
+        _fetched(robot, cup)
 
 
 def test_a_plate_rim_grasp_brings_its_inner_pad_down_inside_the_foot():
     # isolated trial 4: opened 60 mm, the inner pad came down on the plate's wall outside its
     # foot, tipped the plate 13 degrees, and the jaws closed on nothing
-    from plugins.robots.sapien_ur5e.grasp.candidate import GraspView
     from plugins.robots.sapien_ur5e.grasp.rim import plate_rim
-    from plugins.robots.sapien_ur5e.robot_plugin import SapienUR5eRobot
 
-    robot = SapienUR5eRobot(objects=1)
-    try:
-        robot.reset(SceneSpec(seed=4, options={"isolated": "plate"}))
-        robot.observe()
-        [plate] = robot.ground_truth().objects
-        view = GraspView.of(robot._observation, "plate", plate.bbox, robot_xy=robot._arm.base_xy())
+    with _isolated("plate", 4) as (robot, plate, view):
         assert plate_rim(view)[0].opening == pytest.approx(0.09)
-        result = robot.execute(GraspAction(object=plate.id, category="plate", bbox=plate.bbox, destination="target"))
-        assert result.success, result.failure_reason
-        assert robot.placements.get(plate.id) == "target"
-    finally:
-        robot.close()
+        _fetched(robot, plate)
 
 
 def test_a_banana_pressed_with_a_bounded_squeeze_holds_through_the_lift():
     # isolated trial 15: squeezed with the force limit, the pads sank into the banana in the
     # solver (the jaws went on closing from 35 mm to 8 mm), it turned 40 degrees in the grip and
     # slipped out in the lift
-    from plugins.robots.sapien_ur5e.grasp.candidate import GraspView
     from plugins.robots.sapien_ur5e.grasp.top_down import top_down_centre
-    from plugins.robots.sapien_ur5e.robot_plugin import SapienUR5eRobot
 
-    robot = SapienUR5eRobot(objects=1)
-    try:
-        robot.reset(SceneSpec(seed=15, options={"isolated": "banana"}))
-        robot.observe()
-        [banana] = robot.ground_truth().objects
-        view = GraspView.of(robot._observation, "banana", banana.bbox, robot_xy=robot._arm.base_xy())
+    with _isolated("banana", 15) as (robot, banana, view):
         diameter = robot.env.plan.objects[banana.id].model.height  # lying on its side: its height is its thickness
         assert top_down_centre(view)[0].squeeze_width == pytest.approx(diameter, abs=0.006)
-        result = robot.execute(GraspAction(object=banana.id, category="banana", bbox=banana.bbox, destination="target"))
-        assert result.success, result.failure_reason
-        assert robot.placements.get(banana.id) == "target"
-    finally:
-        robot.close()
+        _fetched(robot, banana)
 
 
 def test_a_glass_taken_from_the_side_leaves_the_gripper_over_the_bin():
