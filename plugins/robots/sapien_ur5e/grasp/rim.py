@@ -62,7 +62,9 @@ def plate_rim(view: GraspView) -> list[GraspCandidate]:
     z = max(low_tcp, measure.top - RIM_TOP_FINGERTIPS + PAD_HALF_LENGTH) if top_only else low_tcp
     position = np.array([point[0], point[1], z])
     rotation = frame(np.array([0.0, 0.0, -1.0]), np.array([radial[0], radial[1], 0.0]))
-    opening = RIM_OPENING.get(view.category, RIM_OPENING_DEFAULT)
+    # a plate on another keeps the narrow opening: the wide one lands its inner pad on the plate
+    # above the rim it pinches (the main job's seed 0 closed on nothing six times)
+    opening = RIM_OPENING_DEFAULT if on_plate else RIM_OPENING.get(view.category, RIM_OPENING_DEFAULT)
     return measured_candidates(position, rotation, min(MAX_STROKE, opening), "rim", measure)
 
 
