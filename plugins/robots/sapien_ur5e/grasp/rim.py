@@ -21,9 +21,8 @@ TABLE_CLEARANCE = 0.006  # fingertips stay this far above the table
 RIM_INSET = 0.012  # the pads straddle the rim this far in from the plate's edge
 # how wide the jaws open for the rim grasp: a plate's wall is 35-65 mm wide (its foot 55-70 % of
 # its radius), and the inner pad must come down inside the foot, where pressing on the floor
-# cannot tip the plate (at 60 mm it landed on the wall outside the foot on 7 of 40 plates, tipped
-# the plate 13 degrees and closed on nothing); a saucer's foot is small and what it carries
-# stands on it, so its inner pad stays near the rim
+# cannot tip the plate (on the wall outside the foot it tips it, and the jaws close on nothing);
+# a saucer's foot is small and what it carries stands on it, so its inner pad stays near the rim
 RIM_OPENING = {"plate": 0.09}
 RIM_OPENING_DEFAULT = 0.06
 # a top-rim pinch (nothing to carry): fingertips this far under the measured top, less than the
@@ -63,7 +62,7 @@ def plate_rim(view: GraspView) -> list[GraspCandidate]:
     position = np.array([point[0], point[1], z])
     rotation = frame(np.array([0.0, 0.0, -1.0]), np.array([radial[0], radial[1], 0.0]))
     # a plate on another keeps the narrow opening: the wide one lands its inner pad on the plate
-    # above the rim it pinches (the main job's seed 0 closed on nothing six times)
+    # above the rim it pinches
     opening = RIM_OPENING_DEFAULT if on_plate else RIM_OPENING.get(view.category, RIM_OPENING_DEFAULT)
     return measured_candidates(position, rotation, min(MAX_STROKE, opening), "rim", measure)
 
