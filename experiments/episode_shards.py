@@ -80,7 +80,7 @@ def merge_runs(folders: list[Path], out: Path, only_seeds: list[int] | None = No
             seen[seed] = folder
         episodes += run_episodes
     tasks, planners = settings["tasks"], list(settings["systems"])
-    run_episodes_count = len(episodes)
+    run_episodes_count, run_scenes = len(episodes), len(seen)
     if only_seeds is not None:
         absent = [seed for seed in only_seeds if seed not in seen]
         if absent:
@@ -95,7 +95,7 @@ def merge_runs(folders: list[Path], out: Path, only_seeds: list[int] | None = No
                   wall_s=round(sum(r["wall_s"] for _, r, _ in runs) * len(episodes) / max(run_episodes_count, 1), 1),
                   peak_rss_mb=max(r["peak_rss_mb"] for _, r, _ in runs), merged_from=[str(f) for f, _, _ in runs])
     if only_seeds is not None:
-        merged["selected_from"] = run_episodes_count // max(len(tasks) * len(planners), 1)
+        merged["selected_from"] = run_scenes
     for folder, _, _ in runs:
         reports = Path(folder) / "episodes"
         if reports.is_dir() and reports.resolve() != (out / "episodes").resolve():
@@ -108,10 +108,10 @@ def merge_runs(folders: list[Path], out: Path, only_seeds: list[int] | None = No
 
 def _ranges(seeds: list[int]) -> str:
     """``[0, 1, 2, 5]`` -> ``"0-2, 5"``."""
-    parts: list[str] = []
+    runs: list[list[int]] = []
     for seed in seeds:
-        if parts and seed == int(parts[-1].split("-")[-1]) + 1:
-            parts[-1] = f"{parts[-1].split('-')[0]}-{seed}"
+        if runs and seed == runs[-1][1] + 1:
+            runs[-1][1] = seed
         else:
-            parts.append(str(seed))
-    return ", ".join(parts)
+            runs.append([seed, seed])
+    return ", ".join(str(a) if a == b else f"{a}-{b}" for a, b in runs)

@@ -628,7 +628,7 @@ def test_a_side_grasp_presses_a_vessel_with_a_bounded_squeeze_not_the_force_limi
 
     from plugins.robots.sapien_ur5e.arm import JAW_CLOSE_TARGET, SIDE_SQUEEZE_DEPTH, close_target
 
-    glass = dataclasses.replace(_candidate(kind="side"), object_width=0.075)
+    glass = dataclasses.replace(_candidate(kind="side"), object_width=0.075, squeeze_width=0.075)
     assert close_target(glass) == pytest.approx(0.0375 - SIDE_SQUEEZE_DEPTH)
     assert close_target(_candidate()) == JAW_CLOSE_TARGET  # a body from above: the force limit
     assert close_target(glass, cutlery=True) == 0.0

@@ -50,9 +50,7 @@ def close_target(candidate, cutlery: bool = False) -> float:
     """Where the jaws aim when they close on ``candidate`` (metres per side from the tool axis)."""
     if cutlery:
         return CUTLERY_SQUEEZE_TARGET
-    if candidate.kind == "side" and candidate.object_width is not None:
-        return max(JAW_CLOSE_TARGET, candidate.object_width / 2 - SIDE_SQUEEZE_DEPTH)
-    if candidate.squeeze_width is not None:
+    if candidate.squeeze_width is not None:  # a vessel from the side, a lying body from above
         return max(JAW_CLOSE_TARGET, candidate.squeeze_width / 2 - SIDE_SQUEEZE_DEPTH)
     return JAW_CLOSE_TARGET
 

@@ -53,7 +53,8 @@ def side_band(view: GraspView) -> list[GraspCandidate]:
     rotation = frame(np.array([radial[0], radial[1], 0.0]), np.array([tangent[0], tangent[1], 0.0]))
     opening = min(MAX_STROKE, width + 2 * JAW_MARGIN)
     clear = _path_clear(view, measure, position, opening, float(width), radial)
-    return measured_candidates(position, rotation, opening, "side", measure, object_width=float(width), path_clear=clear)
+    return measured_candidates(position, rotation, opening, "side", measure, object_width=float(width), path_clear=clear,
+                               squeeze_width=float(width))
 
 
 def _path_clear(view: GraspView, measure: ObjectMeasure, position, opening: float, object_width: float,
@@ -97,5 +98,5 @@ def side_half_height(view: GraspView) -> list[GraspCandidate]:
     position = np.array([axis_xy[0], axis_xy[1], z])
     opening = min(MAX_STROKE, 2 * radius + 0.035)
     return [GraspCandidate(position, frame(to_object, sign * across), to_object, opening, "side", obj.support_z, obj.top_z,
-                           object_width=2 * radius)
+                           object_width=2 * radius, squeeze_width=2 * radius)
             for sign in (1.0, -1.0)]
