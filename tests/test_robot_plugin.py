@@ -606,21 +606,28 @@ def test_ideal_grasps_count_what_the_plans_alone_need():
 def test_the_depth_check_tells_a_lifted_object_from_one_whose_load_alone_was_lifted():
     from plugins.robots.sapien_ur5e.outcome import object_stayed
 
-    # a camera 0.5 m above the table looking straight down; a 20 mm high object in the box
+    # a camera 0.5 m above the table looking straight down; the box shows the object in its
+    # middle and what it stands on around it
     intrinsics = np.array([[500.0, 0, 40], [0, 500.0, 32], [0, 0, 1]])
     pose = np.array([[1.0, 0, 0, 0], [0, -1, 0, 0], [0, 0, -1, 0.5], [0, 0, 0, 1]])
-    box = (20, 16, 60, 48)
+    box = (16, 12, 64, 52)
 
-    def depth(height_mm):
+    def frame(height_mm, support_mm=0, load_mm=None):
         d = np.full((64, 80), 500, np.uint16)
+        d[8:56, 12:68] = 500 - support_mm
         d[16:48, 20:60] = 500 - height_mm
-        return d
+        if load_mm is not None:
+            d[24:40, 30:50] = 500 - load_mm
+        return Observation(rgb=np.zeros((64, 80, 3), np.uint8), depth=d, intrinsics=intrinsics, camera_pose=pose)
 
-    def frame(height_mm):
-        return Observation(rgb=np.zeros((64, 80, 3), np.uint8), depth=depth(height_mm), intrinsics=intrinsics, camera_pose=pose)
-
+    # a 20 mm high object on the table, after the grasp: gone, a 3 mm crumb, or still there
     for after_mm, stayed in ((0, False), (3, False), (10, True), (20, True)):
         assert object_stayed(frame(20), frame(after_mm), box) is stayed, after_mm
+    # a bowl standing on a plate (its floor 6 mm up) with an apple in it: the bowl and the apple
+    # went, and the plate's floor is left; or the apple alone went, and the bowl is left
+    before = frame(40, support_mm=6, load_mm=60)
+    assert not object_stayed(before, frame(6, support_mm=6), box)
+    assert object_stayed(before, frame(40, support_mm=6), box)
 
 
 def test_a_side_grasp_presses_a_vessel_with_a_bounded_squeeze_not_the_force_limit():
@@ -656,6 +663,29 @@ def _fetched(robot, obj) -> None:
     result = robot.execute(GraspAction(object=obj.id, category=obj.category, bbox=obj.bbox, destination="target"))
     assert result.success, result.failure_reason
     assert robot.placements.get(obj.id) == "target"
+
+
+def test_a_bowl_lifted_off_a_plate_with_its_load_is_a_success_not_only_the_load():
+    # scene 5 of the random set: a bowl on a plate with a lemon in it, all taken together; the
+    # plate's floor, 6 mm above the table, still rose where the bowl had stood, and the depth
+    # check called the bowl left behind
+    from plugins.robots.sapien_ur5e.robot_plugin import SapienUR5eRobot
+
+    robot = SapienUR5eRobot(objects="3-6", scene_set="random")
+    try:
+        robot.reset(SceneSpec(seed=5))
+        robot.observe()
+        truth = robot.ground_truth()
+        [bowl] = [o for o in truth.objects if o.category == "bowl"]
+        assert [truth.objects[r.parent].category for r in truth.relations if r.child == bowl.id] == ["plate"]
+        loads = tuple(r.child for r in truth.relations if r.parent == bowl.id and r.kind == "stable")
+        assert loads
+        result = robot.execute(GraspAction(object=bowl.id, category="bowl", bbox=bowl.bbox, destination="target",
+                                           carries=loads))
+        assert result.success, result.failure_reason
+        assert all(robot.placements.get(k) == "target" for k in (bowl.id, *loads))
+    finally:
+        robot.close()
 
 
 def test_a_side_grasp_comes_down_to_its_pre_grasp_from_above_and_leaves_the_cup_standing():

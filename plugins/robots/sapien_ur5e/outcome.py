@@ -29,9 +29,12 @@ def holds_a_wall(candidate, closed: float) -> bool:
 
 
 # after a grasp that was to carry something: depth pixels of the grasped object's box this high
-# above the table, and the share of them still there that says the object itself stayed
+# above what it stands on, and the share of them still there that says the object itself stayed
 STAYED_MIN_HEIGHT = 0.005
 STAYED_SHARE = 0.5
+# what the object stands on: this low percentile of its box's heights (the box's corners show
+# the table, or the plate a bowl stands on)
+SUPPORT_PERCENTILE = 3
 
 
 def object_stayed(before, after, bbox) -> bool:
@@ -39,15 +42,21 @@ def object_stayed(before, after, bbox) -> bool:
 
     A grasp meant to carry what lies on the object can lift only that (the pads caught the
     child's wall, or the top plate's rim): the gripper held something and it left the table, yet
-    the object is where it was.  The box's pixels that rose above the table in ``before`` are
-    compared with ``after`` (both with ``depth``, ``intrinsics`` and ``camera_pose``); if most of
-    them still do, the object stayed.  Only for grasps that carry something: a child's own box
+    the object is where it was.  The box's pixels that rose above the object's support in
+    ``before`` are compared with ``after`` (both with ``depth``, ``intrinsics`` and
+    ``camera_pose``); if most of them still do, the object stayed.  The support is measured in
+    ``before``, not taken as the table: a bowl standing on a plate leaves the plate's floor,
+    above the table, where it stood.  Only for grasps that carry something: a child's own box
     holds its supporter's pixels, which stay.
     """
+    points = backproject_box(before.depth, before.intrinsics, before.camera_pose, bbox)
+    if not len(points):
+        return False
+    floor = max(0.0, float(np.percentile(points[:, 2], SUPPORT_PERCENTILE))) + STAYED_MIN_HEIGHT
 
     def raised(frame) -> int:
-        points = backproject_box(frame.depth, frame.intrinsics, frame.camera_pose, bbox)
-        return int(np.count_nonzero(points[:, 2] > STAYED_MIN_HEIGHT)) if len(points) else 0
+        pts = backproject_box(frame.depth, frame.intrinsics, frame.camera_pose, bbox)
+        return int(np.count_nonzero(pts[:, 2] > floor)) if len(pts) else 0
 
     was = raised(before)
     return was > 0 and raised(after) >= STAYED_SHARE * was
