@@ -307,6 +307,17 @@ def test_a_target_gone_with_a_grasp_into_the_target_area_is_fetched(tracker):
     assert tracker(scene((3, "plate", 300)), targets="0,1", removed=[1])[:2] == (Status.SUCCESS, [])
 
 
+def test_a_duplicate_box_on_a_target_that_vanished_before_its_grasp_went_with_it(tracker):
+    # the first look boxed the saucer twice (a second, smaller box on it); the second box was gone
+    # by the next look, and the saucer's grasp into the target area fetched the one saucer there was
+    first = scene((2, "saucer", 100), (4, "banana", 300))
+    first = SceneGraph.from_dict({**first.to_dict(), "objects": [*first.to_dict()["objects"],
+                                                                 {"id": 5, "category": "saucer", "bbox": [104, 14, 120, 24]}]})
+    assert tracker(first, targets="saucer")[:2] == (Status.SUCCESS, [2, 5])
+    assert tracker(scene((2, "saucer", 100)), targets="saucer", removed=[4])[:2] == (Status.SUCCESS, [2])
+    assert tracker(scene(), targets="saucer", removed=[2])[:2] == (Status.SUCCESS, [])
+
+
 def test_a_target_taken_for_gone_with_a_grasp_that_was_only_missed_is_found_again(tracker):
     tracker(scene((0, "bowl", 100), (1, "knife", 105), (2, "plate", 300)), targets="0,1")
     tracker(scene((3, "plate", 300)), targets="0,1", removed=[1])

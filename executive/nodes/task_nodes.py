@@ -315,15 +315,17 @@ class UpdateTargets(SyncAction):
             else:
                 target.update(bbox=_box(scene.object(obj_id)), id=obj_id, missing=0, level=levels.get(obj_id))
         if grasped is not None and grasped[0] is not None and grasped[1]:
-            # A target gone in the first frame after a grasp into the target area of an object
-            # its box overlapped went with that grasp (a nest's other bowl, a cup under its
-            # spoon): it is fetched, and found again like any fetched target if it was only
-            # missed.  (Gone with a grasp into the other area, it is looked for and then lost.)
-            taken = [k for k, (t, old, box) in enumerate(zip(targets, previous_ids, previous_boxes))
-                     if t["id"] is None and old is not None and t["missing"] == 1 and _overlap(box, grasped[0])]
+            # A target out of sight after a grasp into the target area of an object its box
+            # overlapped went with that grasp (a nest's other bowl, a cup under its spoon), or
+            # was never there but in a second box on the grasped object (a detector's duplicate,
+            # already gone before the grasp): it is fetched, and found again like any fetched
+            # target if it was only missed.  (Gone with a grasp into the other area, it is looked
+            # for and then lost.)
+            taken = [k for k, (t, box) in enumerate(zip(targets, previous_boxes))
+                     if t["id"] is None and _overlap(box, grasped[0])]
             fetched += [{"category": targets[k]["category"], "bbox": previous_boxes[k], "age": 0} for k in taken]
             if table is not None:
-                table, counts = _taken_off(table, counts, {previous_ids[k] for k in taken})
+                table, counts = _taken_off(table, counts, {previous_ids[k] for k in taken} - {None})
             targets = [t for k, t in enumerate(targets) if k not in taken]
             previous_ids = [old for k, old in enumerate(previous_ids) if k not in taken]  # still one per target
         if fetched and table is not None and counts:
