@@ -644,14 +644,18 @@ def test_a_side_grasp_presses_a_vessel_with_a_bounded_squeeze_not_the_force_limi
 
 
 @contextlib.contextmanager
-def _isolated(category: str, trial_seed: int):
-    """(robot, the object, its GraspView) of an isolated trial as `executive calibrate grasps` sets it up."""
+def _isolated(category: str, trial_seed: int, place: tuple[float, float] | None = None):
+    """(robot, the object, its GraspView) of an isolated trial as `executive calibrate grasps` sets it
+    up (``place``: at that table x, y instead of the trial's own)."""
     from plugins.robots.sapien_ur5e.grasp.candidate import GraspView
     from plugins.robots.sapien_ur5e.robot_plugin import SapienUR5eRobot
+    from plugins.robots.sapien_ur5e.scene_options import isolated_plan
 
     robot = SapienUR5eRobot(objects=1)
     try:
-        robot.reset(SceneSpec(seed=trial_seed, options={"isolated": category}))
+        options = ({"isolated": category} if place is None else
+                   {"plan": isolated_plan(category, trial_seed, x_range=(place[0],) * 2, y_range=(place[1],) * 2)})
+        robot.reset(SceneSpec(seed=trial_seed, options=options))
         robot.observe()
         [obj] = robot.ground_truth().objects
         yield robot, obj, GraspView.of(robot._observation, category, obj.bbox, robot_xy=robot._arm.base_xy())
@@ -703,6 +707,24 @@ def test_a_plate_rim_grasp_brings_its_inner_pad_down_inside_the_foot():
     with _isolated("plate", 4) as (robot, plate, view):
         assert plate_rim(view)[0].opening == pytest.approx(0.09)
         _fetched(robot, plate)
+
+
+@pytest.mark.parametrize("category, trial_seed, place, cut_by", [
+    ("orange", 7102, (-0.193, -0.279), "the image's corner"),
+    ("apple", 7100, (-0.22, 0.0), "the robot's own fingers"),
+])
+def test_a_fruit_the_image_shows_only_part_of_is_taken_with_the_jaws_wide_open(category, trial_seed, place, cut_by):
+    # opened to the width of the part it saw (48 mm for a 74 mm orange in the corner), the jaws
+    # came down on the fruit and wedged it against a finger's outside, where it stayed through
+    # the release; an apple under the fingers in the image closed on nothing
+    from plugins.robots.sapien_ur5e.grasp.candidate import MAX_STROKE
+    from plugins.robots.sapien_ur5e.grasp.points import cut_off
+    from plugins.robots.sapien_ur5e.grasp.top_down import top_down_centre
+
+    with _isolated(category, trial_seed, place) as (robot, fruit, view):
+        assert cut_off(view), cut_by
+        assert top_down_centre(view)[0].opening == pytest.approx(MAX_STROKE)
+        _fetched(robot, fruit)
 
 
 def test_a_banana_pressed_with_a_bounded_squeeze_holds_through_the_lift():

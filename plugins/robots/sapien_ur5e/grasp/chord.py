@@ -19,8 +19,8 @@ import math
 import numpy as np
 
 from .candidate import MAX_STROKE, PAD_HALF_LENGTH, GraspCandidate, GraspView, frame
-from .points import measured_candidates, measured_object
-from .rim import cut_off, rim_circle
+from .points import cut_off, measured_candidates, measured_object
+from .rim import rim_circle
 
 __all__ = ["saucer_chord"]
 

@@ -25,11 +25,30 @@ from ..rotations import matrix_to_quat, quat_to_matrix
 from ..world.tableware import MAX_OBJECT_HEIGHT
 from .candidate import GraspCandidate, GraspError, GraspView
 
-__all__ = ["ObjectMeasure", "SupportedObject", "backproject_box", "body_top", "measure_object", "measured_object",
+__all__ = ["ObjectMeasure", "SupportedObject", "backproject_box", "body_top", "cut_off", "measure_object", "measured_object",
            "measured_candidates", "object_points", "pixels_and_points", "refine_box", "supported_object"]
 
 MIN_POINTS = 20  # a supported object needs this many depth points
 SIDE_BODY_BAND_SHARE = 0.5  # body_top: a slice narrower than this share of the widest is no body
+EDGE_PX = 2  # a box this close to the image border is cut off by it
+# the robot's own fingers show in the wrist camera's image this near (the table lies 0.4-0.8 m
+# away); a box with such pixels within this many pixels around it is cut off by them
+HAND_DEPTH_MM = 300
+HAND_RING_PX = 4
+
+
+def cut_off(view: GraspView) -> bool:
+    """Whether the image shows only part of the object: its box touches the image border, or
+    the robot's own fingers, which hide what lies beyond them."""
+    depth = np.asarray(view.depth)
+    h, w = depth.shape
+    x1, y1, x2, y2 = (float(c) for c in view.bbox)
+    if x1 <= EDGE_PX or y1 <= EDGE_PX or x2 >= w - EDGE_PX or y2 >= h - EDGE_PX:
+        return True
+    u0, v0 = max(0, int(x1) - HAND_RING_PX), max(0, int(y1) - HAND_RING_PX)
+    u1, v1 = min(w, int(math.ceil(x2)) + HAND_RING_PX), min(h, int(math.ceil(y2)) + HAND_RING_PX)
+    around = depth[v0:v1, u0:u1]
+    return bool(np.any((around > 0) & (around < HAND_DEPTH_MM)))
 
 
 # ---------------------------------------------------------------------- points

@@ -13,9 +13,9 @@ from __future__ import annotations
 import numpy as np
 
 from .candidate import MAX_STROKE, PAD_HALF_LENGTH, GraspCandidate, GraspView, frame
-from .points import MIN_POINTS, body_top, measured_candidates, measured_object, supported_object
+from .points import MIN_POINTS, body_top, cut_off, measured_candidates, measured_object, supported_object
 
-__all__ = ["plate_rim", "rim_pinch", "rim_circle", "cut_off"]
+__all__ = ["plate_rim", "rim_pinch", "rim_circle"]
 
 TABLE_CLEARANCE = 0.006  # fingertips stay this far above the table
 RIM_INSET = 0.012  # the pads straddle the rim this far in from the plate's edge
@@ -30,9 +30,8 @@ RIM_OPENING_DEFAULT = 0.06
 RIM_TOP_FINGERTIPS = 0.005
 STACKED_FLOOR = 0.011  # a plate floor this high above the table lies on another plate
 RIM_TOP_LAYER = 0.004  # points this far under the top belong to the top plate's rim
-# a box this close to the image border is cut off by it; a round rim's ring is the points this
-# far under its top, and its radius lies in this range (a cup's to a large bowl's)
-EDGE_PX = 2
+# a round rim's ring is the points this far under its top, and its radius lies in this range
+# (a cup's to a large bowl's)
 RIM_RING_DEPTH = 0.006
 RIM_RADIUS_RANGE = (0.025, 0.11)
 
@@ -99,13 +98,6 @@ def rim_pinch(view: GraspView) -> list[GraspCandidate]:
     position = np.array([rim_xy[0], rim_xy[1], z])
     return [GraspCandidate(position, frame(down, sign * to_object), down, 0.05, "rim", obj.support_z, top_z)
             for sign in (1.0, -1.0)]
-
-
-def cut_off(view: GraspView) -> bool:
-    """Whether the object's box touches the image border: the image cuts the object off."""
-    h, w = np.asarray(view.depth).shape
-    x1, y1, x2, y2 = (float(c) for c in view.bbox)
-    return x1 <= EDGE_PX or y1 <= EDGE_PX or x2 >= w - EDGE_PX or y2 >= h - EDGE_PX
 
 
 def rim_circle(points: np.ndarray, top_z: float):

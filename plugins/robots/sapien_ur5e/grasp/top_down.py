@@ -20,7 +20,7 @@ import numpy as np
 from ..rotations import yaw_matrix
 from ..world.tableware import CUTLERY, MAX_OBJECT_HEIGHT
 from .candidate import MAX_STROKE, PAD_HALF_LENGTH, GraspCandidate, GraspError, GraspView, frame
-from .points import ObjectMeasure, backproject_box, measure_object, measured_candidates, measured_object, supported_object
+from .points import ObjectMeasure, backproject_box, cut_off, measure_object, measured_candidates, measured_object, supported_object
 from .utensil import CUTLERY_FINGERTIP_CLEARANCE, utensil_grip
 
 __all__ = ["top_down_centre", "top_down_grip"]
@@ -90,6 +90,10 @@ def top_down_centre(view: GraspView) -> list[GraspCandidate]:
     position = np.array([measure.centre[0], measure.centre[1], z])
     closing = np.array([minor[0], minor[1], 0.0])
     opening = min(MAX_STROKE, width + 2 * JAW_MARGIN)
+    if round_object and cut_off(view):
+        # the image shows part of the body: its width is unknown, and jaws opened to the part
+        # come down on the body, push it and wedge it against a finger's outside
+        opening = MAX_STROKE
     if round_object:
         around = _surroundings(view, measure)
         # a fruit that is round from above holds the same whichever way the jaws close: they close
@@ -216,7 +220,7 @@ def top_down_grip(view: GraspView) -> list[GraspCandidate]:
         opening = CUTLERY_OPENING
     else:
         z = max(support_z + PAD_HALF_LENGTH + 0.003, top_z - 0.5 * height)
-        opening = min(MAX_STROKE, width + 0.04)
+        opening = MAX_STROKE if cut_off(view) else min(MAX_STROKE, width + 0.04)
     position = np.array([centre_xy[0], centre_xy[1], z])
     return [GraspCandidate(position, frame(down, sign * short), down, opening, "top_down", support_z, top_z,
                            object_width=None if category in CUTLERY else width)
