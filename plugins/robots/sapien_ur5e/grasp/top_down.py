@@ -90,9 +90,11 @@ def top_down_centre(view: GraspView) -> list[GraspCandidate]:
     position = np.array([measure.centre[0], measure.centre[1], z])
     closing = np.array([minor[0], minor[1], 0.0])
     opening = min(MAX_STROKE, width + 2 * JAW_MARGIN)
-    if round_object and cut_off(view):
-        # the image shows part of the body: its width is unknown, and jaws opened to the part
-        # come down on the body, push it and wedge it against a finger's outside
+    if category in ROUND_FROM_ABOVE and cut_off(view):
+        # the image shows part of the fruit: its width is unknown, and jaws opened to the part
+        # come down on it, push it and wedge it against a finger's outside (a longer body, whose
+        # axis the part does not tell either, keeps the part's width: jaws wide open come down on
+        # its neighbours)
         opening = MAX_STROKE
     if round_object:
         around = _surroundings(view, measure)
@@ -220,7 +222,7 @@ def top_down_grip(view: GraspView) -> list[GraspCandidate]:
         opening = CUTLERY_OPENING
     else:
         z = max(support_z + PAD_HALF_LENGTH + 0.003, top_z - 0.5 * height)
-        opening = MAX_STROKE if cut_off(view) else min(MAX_STROKE, width + 0.04)
+        opening = MAX_STROKE if category in ROUND_FROM_ABOVE and cut_off(view) else min(MAX_STROKE, width + 0.04)
     position = np.array([centre_xy[0], centre_xy[1], z])
     return [GraspCandidate(position, frame(down, sign * short), down, opening, "top_down", support_z, top_z,
                            object_width=None if category in CUTLERY else width)
