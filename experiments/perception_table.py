@@ -167,7 +167,8 @@ class EvalPerceptionCommand(Command):
         from tqdm import tqdm
 
         from executive.plugins import PluginError
-        from plugins.perception.learned.metrics import ImageTruth, OBJECT_BINS, category_recall, coco_map, score_relations
+        from plugins.perception.learned.metrics import (ImageTruth, OBJECT_BINS, category_confusion, category_recall, coco_map,
+                                                       score_relations)
         from plugins.perception.learned.plugin import LEARNED_PLUGINS
         from plugins.perception.learned.weights import WEIGHTS_DIR
 
@@ -280,6 +281,9 @@ class EvalPerceptionCommand(Command):
                               "default": round(max(0.01, float(np.mean([v for v in recall.values() if v is not None] or [1.0]))), 4),
                               # the planner reads probabilities in (0, 1]: a category never found counts as 1 %
                               "categories": {c: round(max(v, 0.01), 4) for c, v in recall.items() if v is not None},
+                              # true category -> the other names the detector gave its objects, and how often
+                              "confusion": {c: {o: round(v, 4) for o, v in row.items()} for c, row in
+                                            category_confusion(preds[heads[-1]], truths, categories).items()},
                               "objects": totals}
             result["splits"].append(split)
         result["seconds"] = round(time.perf_counter() - started, 1)

@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from plugins.perception.learned.metrics import (ImagePrediction, ImageTruth, category_recall, coco_map,
+from plugins.perception.learned.metrics import (ImagePrediction, ImageTruth, category_confusion, category_recall, coco_map,
                                                 match_detections, relation_counts, score_relations)
 
 OP, OC, NP, NC, NONE = range(5)
@@ -92,6 +92,17 @@ def test_category_recall_counts_found_objects():
     recall, totals = category_recall([pred], [TRUTH], ["plate", "bowl", "spoon", "fork"])
     assert recall == {"plate": 1.0, "bowl": 1.0, "spoon": 0.0, "fork": None}
     assert totals["spoon"] == 1
+
+
+def test_category_confusion_counts_objects_found_under_another_name():
+    # the spoon is boxed as a fork, the bowl under its own name; a fork box far from any object
+    # is a phantom, no confusion
+    boxes = [TRUTH.boxes[0], TRUTH.boxes[1], TRUTH.boxes[2] + 1, [200, 200, 220, 220]]
+    pred = prediction(boxes, ["plate", "bowl", "fork", "fork"], [0.9, 0.8, 0.7, 0.6], np.full((4, 4), NONE))
+    recall, _ = category_recall([pred], [TRUTH], ["plate", "bowl", "spoon", "fork"])
+    assert recall["spoon"] == 0.0
+    assert category_confusion([pred, perfect()], [TRUTH, TRUTH], ["plate", "bowl", "spoon", "fork"]) == {
+        "spoon": {"fork": 0.5}}
 
 
 def test_coco_map_of_exact_and_of_missing_detections(tmp_path):

@@ -200,6 +200,20 @@ def test_pomdp_options_and_capability_files(tmp_path):
         TraversalPlanner(no_such_option=1)
 
 
+def test_the_recall_the_planner_models_counts_objects_seen_under_a_confused_name(tmp_path):
+    from plugins.planners.capabilities import Capabilities
+
+    path = tmp_path / "recall.json"
+    path.write_text(json.dumps({"default": 0.9, "categories": {"spoon": 0.9, "fork": 0.8},
+                                "confusion": {"spoon": {"fork": 0.04, "knife": 0.02}}}))
+    caps = Capabilities.load(recall_file=path)
+    assert caps.recall("spoon") == pytest.approx(0.96)
+    assert caps.recall("fork") == pytest.approx(0.8)
+    path.write_text(json.dumps({"default": 0.9, "categories": {"spoon": 0.9}, "confusion": {"spoon": {"fork": -1}}}))
+    with pytest.raises(MessageError, match="confusion.spoon.fork"):
+        Capabilities.load(recall_file=path)
+
+
 def test_example_scenes_load_and_plan():
     for path in EXAMPLES.glob("*.json"):
         scene = SceneGraph.load(path)

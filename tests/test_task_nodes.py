@@ -318,6 +318,29 @@ def test_a_duplicate_box_on_a_target_that_vanished_before_its_grasp_went_with_it
     assert tracker(scene(), targets="saucer", removed=[2])[:2] == (Status.SUCCESS, [])
 
 
+def test_a_target_under_a_name_the_detector_is_measured_to_confuse_it_with_is_still_followed():
+    tree = load_tree(TRACK.replace('target_ids="{ids}"', 'target_ids="{ids}" recall="{recall}"'),
+                     executive_registry(), inputs={"scene": None, "targets": "spoon", "recall": None})
+
+    def frame(scene_graph, recall):
+        tree.set("scene", scene_graph)
+        tree.set("recall", recall)
+        return tree.tick(), tree.get("ids", None)
+
+    measured = {"default": 0.9, "categories": {"spoon": 0.94}, "confusion": {"spoon": {"fork": 0.037}}}
+    assert frame(scene((0, "spoon", 100), (1, "knife", 300)), measured) == (Status.SUCCESS, [0])
+    # the next look calls the spoon a fork, where it lay: still the target spoon
+    assert frame(scene((4, "fork", 103), (5, "knife", 300)), measured) == (Status.SUCCESS, [4])
+    # a knife is no spoon: the detector was never seen to call spoons knives
+    status, ids = frame(scene((6, "knife", 300)), measured)
+    assert status is Status.FAILURE and ids == []
+    # without the measured confusion the fork is no spoon
+    tree.set("memory", None)
+    frame(scene((0, "spoon", 100), (1, "knife", 300)), {"default": 0.9})
+    status, ids = frame(scene((4, "fork", 103), (5, "knife", 300)), {"default": 0.9})
+    assert status is Status.FAILURE and ids == []
+
+
 def test_a_target_taken_for_gone_with_a_grasp_that_was_only_missed_is_found_again(tracker):
     tracker(scene((0, "bowl", 100), (1, "knife", 105), (2, "plate", 300)), targets="0,1")
     tracker(scene((3, "plate", 300)), targets="0,1", removed=[1])

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from typing import Any
 
-__all__ = ["LOST_BELOW", "PRESENT_PRIOR", "category_recall", "is_lost", "present_probability"]
+__all__ = ["LOST_BELOW", "PRESENT_PRIOR", "category_recall", "confused_with", "is_lost", "present_probability"]
 
 # A target seen in its last frame is still on the table unless a grasp took it: 5 % for a drag or
 # a fall that no grasp reported.  It is lost once the frames that missed it leave it less than
@@ -27,11 +27,26 @@ def present_probability(misses: int, recall: float, prior: float = PRESENT_PRIOR
 
 
 def category_recall(recall: Any, category: str) -> float | None:
-    """The recall of ``category`` in a recall mapping (its ``categories``, else its ``default``)."""
+    """The recall of ``category`` in a recall mapping (its ``categories``, else its ``default``),
+    with the shares its ``confusion`` gives to other names the tracking follows it under."""
     if not isinstance(recall, dict):
         return None
     value = (recall.get("categories") or {}).get(category, recall.get("default"))
-    return None if value is None else float(value)
+    if value is None:
+        return None
+    row = (recall.get("confusion") or {}).get(category) if isinstance(recall.get("confusion"), dict) else None
+    other = sum(float(v) for v in row.values()) if isinstance(row, dict) else 0.0
+    return min(1.0, float(value) + other)
+
+
+def confused_with(recall: Any) -> dict[str, frozenset[str]]:
+    """Per category, the other names the detector was measured to give its objects (the recall
+    mapping's ``confusion``: true category -> {detected category: share})."""
+    confusion = recall.get("confusion") if isinstance(recall, dict) else None
+    if not isinstance(confusion, dict):
+        return {}
+    return {str(c): frozenset(str(o) for o, share in row.items() if float(share) > 0)
+            for c, row in confusion.items() if isinstance(row, dict)}
 
 
 def is_lost(target: dict, max_missing: int, recall: Any) -> bool:

@@ -17,7 +17,7 @@ from py_trees.common import Status
 
 from ..messages import Plan, SceneGraph
 from ..tree import Condition, InoutPort, InputPort, OutputPort, SyncAction
-from .presence import is_lost
+from .presence import confused_with, is_lost
 
 ALL_TARGETS = "all"
 
@@ -76,6 +76,9 @@ def _size_change(entry: dict, obj) -> float:
 
 
 STACK_LEVEL_WEIGHT = 0.1  # box diagonals one level of stack height weighs in the closest-pair order
+# box diagonals an object under another name than the entry's weighs in the closest-pair order:
+# an object of the entry's own name as near is taken first
+OTHER_NAME_COST = 0.5
 
 
 def stack_levels(scene: SceneGraph) -> dict[int, int]:
@@ -104,8 +107,12 @@ def _level_change(entry: dict, obj, levels: dict[int, int] | None) -> float:
     return STACK_LEVEL_WEIGHT * abs(entry["level"] - levels[obj.id])
 
 
-def _pair(entries: list[dict], objects, limits, levels: dict[int, int] | None = None) -> list[int | None]:
+def _pair(entries: list[dict], objects, limits, levels: dict[int, int] | None = None,
+          confused: dict[str, frozenset[str]] | None = None) -> list[int | None]:
     """One-to-one: per entry the id of an object of its category, closest pairs first, pass per limit.
+
+    ``confused`` (category -> the other names the detector gives its objects, measured): an
+    entry may also take an object under one of those names, at :data:`OTHER_NAME_COST`.
 
     Closest counts the change of box size too: nested bowls share a centre, and only their
     sizes tell the inner from the outer.  It counts the change of stack level as well
@@ -122,10 +129,13 @@ def _pair(entries: list[dict], objects, limits, levels: dict[int, int] | None = 
         for index, entry in enumerate(entries):
             if found[index] is not None:
                 continue
+            other_names = (confused or {}).get(entry["category"], frozenset())
             for obj in objects:
-                if obj.category == entry["category"] and obj.id not in taken:
-                    d = _distance(entry, obj)
-                    candidates.append((d + _size_change(entry, obj) + _level_change(entry, obj, levels), d, index, obj.id))
+                if obj.id in taken or (obj.category != entry["category"] and obj.category not in other_names):
+                    continue
+                d = _distance(entry, obj)
+                cost = d + _size_change(entry, obj) + _level_change(entry, obj, levels)
+                candidates.append((cost + (OTHER_NAME_COST if obj.category != entry["category"] else 0.0), d, index, obj.id))
         for _, d, index, obj_id in sorted(candidates):
             if d > limit or found[index] is not None or obj_id in taken:
                 continue
@@ -136,7 +146,8 @@ def _pair(entries: list[dict], objects, limits, levels: dict[int, int] | None = 
 
 def match_targets(memory: list[dict], scene: SceneGraph, max_shift: float = MAX_SHIFT,
                   max_push: float = MAX_PUSH, others: Sequence[dict] = (),
-                  levels: dict[int, int] | None = None) -> list[int | None]:
+                  levels: dict[int, int] | None = None,
+                  confused: dict[str, frozenset[str]] | None = None) -> list[int | None]:
     """Find remembered targets in a new scene; returns the matched object id per target (or None).
 
     First pass: same category, box centre moved by at most ``max_shift`` of the target's box
@@ -149,10 +160,12 @@ def match_targets(memory: list[dict], scene: SceneGraph, max_shift: float = MAX_
     target that left with another object must not turn into the neighbour that was there all
     along), and the second pass leaves them too.  Each object matches at most one target.
     ``levels``: :func:`stack_levels` of ``scene``, when the caller has them already.
+    ``confused``: the detector's measured other names per category (:func:`_pair`); the first
+    pass only, so that a target under another name is one still in its box.
     """
     if levels is None:
         levels = stack_levels(scene)
-    paired = _pair(list(memory) + list(others), scene.objects, (max_shift,), levels)
+    paired = _pair(list(memory) + list(others), scene.objects, (max_shift,), levels, confused)
     found, stayed = paired[:len(memory)], {obj_id for obj_id in paired[len(memory):] if obj_id is not None}
     if all(obj_id is not None for obj_id in found):
         return found
@@ -226,7 +239,9 @@ class UpdateTargets(SyncAction):
     of a category the detector often misses is looked for longer: it is lost only once
     :func:`.presence.present_probability` of its misses falls below ``LOST_BELOW`` (and not before
     ``max_missing`` frames): a category at recall 0.9 or more after 3 frames, at 0.8 after 4, at
-    0.6 after 7.
+    0.6 after 7.  The same mapping's ``confusion`` (true category -> the other names the detector
+    gave its objects) lets a target be followed under such a name while it stays in its box (a
+    spoon the detector calls a fork in one frame is still the target spoon).
 
     A target that vanished in the first frame after a grasp into the target area, its box
     overlapping the grasped object's, went with that grasp (a nest's other bowl): fetched.
@@ -308,7 +323,11 @@ class UpdateTargets(SyncAction):
         previous_boxes = [t.get("bbox") for t in targets]
         # the other objects seen on the table before: a target is none of them
         others = [o for o in table or () if o.get("id") is not None and o["id"] not in previous_ids]
-        for target, obj_id in zip(targets, match_targets(targets, scene, others=others, levels=levels)):
+        recall = self.get_input("recall")
+        if recall is None:
+            recall = getattr(self.context.get("plugins"), "perception_recall", None)
+        matched = match_targets(targets, scene, others=others, levels=levels, confused=confused_with(recall))
+        for target, obj_id in zip(targets, matched):
             if obj_id is None:
                 target["missing"] = target.get("missing", 0) + 1
                 target["id"] = None
@@ -344,9 +363,6 @@ class UpdateTargets(SyncAction):
         table = _follow_table(table or [], scene, max_missing, levels)
         counts = (counts + [_count(scene)])[-max(max_missing, 1):]
         self.set_output("memory", {"targets": targets, "table": table, "counts": counts, "fetched": fetched})
-        recall = self.get_input("recall")
-        if recall is None:
-            recall = getattr(self.context.get("plugins"), "perception_recall", None)
         lost = [t for t in targets if is_lost(t, max_missing, recall)]
         if lost:
             return self.fail(f"lost target {lost[0]['category']}: out of sight for {lost[0]['missing']} frames "

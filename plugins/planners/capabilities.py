@@ -19,6 +19,10 @@ cannot be lifted without the outer one (``drag``: the share of those grasps that
 supporter too).  A pair the file does not list uses the child's own grasp rate and is not
 dragged.
 
+A recall file's ``confusion`` (``{category: {other name: share}}``, measured with the recall)
+adds to the category's recall the shares of its objects the detector calls by another name:
+the tree's target tracking follows them under those names.
+
 Categories the file does not list fall back on their *kind* (fruit, cutlery, as
 :data:`executive.vocabulary.CATEGORY_KINDS` says): the grasp rate is the mean measured rate of
 the listed categories of that kind, and a child's carry rate is the one measured for its kind on that carrier.  The simulated
@@ -177,6 +181,11 @@ class Capabilities:
                 kind_alone.setdefault((supporter, kind_of(child)), []).append(pair)
         recall_data = _read(recall_path)
         recalls = {n: _probability(v, f"categories.{n}") for n, v in recall_data["categories"].items()}
+        # the target tracking follows an object under a name the detector was measured to give
+        # its category: seen under that name, it is seen all the same
+        for n, row in (recall_data.get("confusion") or {}).items():
+            if n in recalls and isinstance(row, Mapping):
+                recalls[n] = min(1.0, recalls[n] + sum(_probability(v, f"confusion.{n}.{o}", zero=True) for o, v in row.items()))
         return cls(
             grasp_rates=MappingProxyType(grasp),
             carry_rates=MappingProxyType(carry),

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 __all__ = ["ImageTruth", "ImagePrediction", "match_detections", "relation_counts", "RelationScore", "score_relations",
-           "coco_map", "THREE_OF_FIVE", "category_recall"]
+           "coco_map", "THREE_OF_FIVE", "category_confusion", "category_recall"]
 
 THREE_OF_FIVE = np.array([0, 1, 0, 1, 2])  # PAIR_CLASSES index -> parent / child / none
 
@@ -148,6 +148,32 @@ def category_recall(preds: list[ImagePrediction], truths: list[ImageTruth], cate
             total[c] += 1
             found[c] += g in hit
     return {c: (found[c] / total[c] if total[c] else None) for c in categories}, total
+
+
+def category_confusion(preds: list[ImagePrediction], truths: list[ImageTruth], categories: list[str],
+                       threshold: float = 0.5) -> dict[str, dict[str, float]]:
+    """Per true category: the share of its objects that no detection of their own category matched
+    but one of another category boxed (IoU > ``threshold``, the best such detection not matched
+    itself), by that category; only the confusions that occurred.  A mug the detector calls a cup
+    is this, not a miss: the target tracking may follow it under the other name."""
+    counts: dict[str, dict[str, int]] = {}
+    total = {c: 0 for c in categories}
+    for p, t in zip(preds, truths):
+        match = match_detections(p, t, threshold)
+        hit = {int(g) for g in match if g >= 0}
+        free = [d for d in range(len(p.categories)) if match[d] < 0]
+        iou = _iou(np.asarray(t.boxes, dtype=float).reshape(-1, 4), np.asarray(p.boxes, dtype=float).reshape(-1, 4))
+        for g, c in enumerate(t.categories):
+            total[c] += 1
+            if g in hit:
+                continue
+            others = [d for d in free if p.categories[d] != c and iou[g, d] > threshold]
+            if others:
+                d = max(others, key=lambda k: iou[g, k])
+                free.remove(d)
+                counts.setdefault(c, {}).setdefault(p.categories[d], 0)
+                counts[c][p.categories[d]] += 1
+    return {c: {other: n / total[c] for other, n in sorted(row.items())} for c, row in counts.items() if total[c]}
 
 
 def coco_map(annotation_file: str, detections: list[dict]) -> dict:
