@@ -727,6 +727,16 @@ def test_a_fruit_the_image_shows_only_part_of_is_taken_with_the_jaws_wide_open(c
         _fetched(robot, fruit)
 
 
+def test_a_saucer_the_image_cuts_off_is_held_by_a_chord_measured_from_its_visible_arc():
+    # the main job's seed 2 gave up on a saucer at the image's corner: with the clearance of a
+    # saucer seen whole, the pads closed on a chord so far out that it fell out in the carry
+    from plugins.robots.sapien_ur5e.grasp.points import cut_off
+
+    with _isolated("saucer", 7000, place=(-0.16, 0.25)) as (robot, saucer, view):
+        assert cut_off(view)
+        _fetched(robot, saucer)
+
+
 def test_a_banana_pressed_with_a_bounded_squeeze_holds_through_the_lift():
     # isolated trial 15: squeezed with the force limit, the pads sank into the banana in the
     # solver (the jaws went on closing from 35 mm to 8 mm), it turned 40 degrees in the grip and

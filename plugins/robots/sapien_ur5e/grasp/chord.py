@@ -30,6 +30,10 @@ TABLE_CLEARANCE = 0.002  # fingertips this far above the table, well under the r
 # the depth points fall short of the rim's outer edge by a few millimetres, so this is about
 # the margin left; each millimetre more presses the rim more obliquely
 RIM_CLEARANCE = 0.005
+# a saucer the image cuts off is measured by the circle through its rim's visible arc, whose
+# radius (the farthest visible points) falls 1.5-2.5 mm short of the rim's edge: the corners
+# then aim just inside that circle, which holds best of the clearances tried (docs/results.md)
+RIM_CLEARANCE_CUT_OFF = -0.001
 # the rim's normal at the contacts turns at most this far from the jaw axis: pressed more
 # obliquely (a rim much wider than the stroke) the rim slides out between the pads
 MAX_CONTACT_ANGLE = math.radians(40.0)
@@ -53,7 +57,7 @@ def saucer_chord(view: GraspView) -> list[GraspCandidate]:
         radial = centre - np.asarray(view.robot_xy, dtype=np.float64)
         radial = radial / max(float(np.linalg.norm(radial)), 1e-9)
     half_open = MAX_STROKE / 2
-    clear = radius + RIM_CLEARANCE
+    clear = radius + (RIM_CLEARANCE_CUT_OFF if cut_off(view) else RIM_CLEARANCE)
     # the pads' corners nearest the centre must pass outside the rim: how far out from the
     # centre those corners lie, along the radial, sets the chord
     inner_corner = math.sqrt(max(clear * clear - half_open * half_open, 0.0))
