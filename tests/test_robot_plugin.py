@@ -692,6 +692,27 @@ def test_a_bowl_lifted_off_a_plate_with_its_load_is_a_success_not_only_the_load(
         robot.close()
 
 
+def test_a_grasp_whose_lift_would_drive_the_wrist_into_the_table_gives_way_to_one_that_lifts_clear():
+    # paper-like scene 3: a bowl with a pear in it near the base; its side grasp's pre-grasp has
+    # only a folded arm pose, whose straight lift pressed the wrist into the table, and neither
+    # the carry nor the way home could be planned from there ("the start configuration is in
+    # collision"); the rim pinch lifts clear
+    from plugins.robots.sapien_ur5e.robot_plugin import SapienUR5eRobot
+
+    robot = SapienUR5eRobot(objects="3-6", scene_set="paper")
+    try:
+        robot.reset(SceneSpec(seed=3))
+        robot.observe()
+        truth = robot.ground_truth()
+        bowl = truth.objects[3]
+        assert bowl.category == "bowl" and [r.child for r in truth.relations if r.parent == 3] == [4]
+        result = robot.execute(GraspAction(object=3, category="bowl", bbox=bowl.bbox, destination="target", carries=(4,)))
+        assert result.success, result.failure_reason
+        assert robot.placements.get(3) == "target" and robot.placements.get(4) == "target"
+    finally:
+        robot.close()
+
+
 def test_a_side_grasp_comes_down_to_its_pre_grasp_from_above_and_leaves_the_cup_standing():
     # isolated cup trial 3003: the path straight to the low pre-grasp swept the hand through the
     # cup (the planner knows the table and the bins only) and knocked it onto its side

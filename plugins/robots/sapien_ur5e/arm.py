@@ -120,12 +120,17 @@ class Arm:
 
         Straight down first, then leaning away from the robot (:data:`.retries.APPROACH_TILTS`);
         within a group the candidate whose pre-grasp is nearest the arm's pose in joint space.
+        A group whose every reachable grasp lifts the wrist into the table (a low side grasp near
+        the base takes a folded arm pose, from which neither the carry nor the way home can be
+        planned) gives way to the next group or lean; only where none lifts clear is the first
+        reachable grasp taken.
         """
         planner = self.planner
         q_start = self.qpos()
-        chosen = None
+        fallback = None
         for tilt in APPROACH_TILTS:
             for group in groups:
+                chosen, best = None, None
                 for candidate in group:
                     if tilt and candidate.kind == "handle_end":
                         continue  # its approach runs along the handle: leaning it would miss the handle
@@ -137,13 +142,33 @@ class Arm:
                     q_grasp = planner.ik(candidate.pose(), seed=q_pre)
                     if q_grasp is None:
                         continue
-                    if chosen is None or np.abs(q_pre - q_start).sum() < np.abs(chosen[1] - q_start).sum():
-                        chosen = (candidate, q_pre)
-                if chosen is not None:
-                    break
-            if chosen is not None:
-                return chosen[0], chosen[1], tilt
-        return None
+                    clear = self._lift_clear(candidate, q_pre)
+                    if not clear:
+                        # the grasp's own IK may lie in another arm branch: the pre-grasp in that one
+                        q_other = planner.ik(candidate.offset(PREGRASP_DISTANCE), seed=q_grasp)
+                        if q_other is not None and self._lift_clear(candidate, q_other):
+                            q_pre, clear = q_other, True
+                    key = (not clear, float(np.abs(q_pre - q_start).sum()))
+                    if chosen is None or key < best:
+                        chosen, best = (candidate, q_pre), key
+                if chosen is None:
+                    continue
+                if not best[0]:
+                    return chosen[0], chosen[1], tilt
+                if fallback is None:
+                    fallback = (chosen[0], chosen[1], tilt)
+        return fallback
+
+    def _lift_clear(self, candidate, q_pre) -> bool:
+        """Whether the straight lift after the straight approach from ``q_pre`` (the moves
+        :meth:`grasp_and_lift` makes, in the pre-grasp's arm branch) stays clear of the table and bins."""
+        p, q = candidate.pose()
+        try:
+            q_grasp = self.planner.line_path(q_pre, (p, q), check_collisions=False)[-1]
+            self.planner.line_path(q_grasp, (p + np.array([0.0, 0.0, LIFT_HEIGHT]), q))
+        except PlanningError:
+            return False
+        return True
 
     def take(self, candidate, q_pre, destination: str, detail: dict, cutlery: bool = False) -> bool | None:
         """Grasp and lift; held, carry to ``destination``'s bin and let go.  Whether the jaws held
@@ -195,7 +220,14 @@ class Arm:
         """To a side grasp's pre-grasp pose from above it (:data:`ABOVE_SIDE_PREGRASP`), else straight there."""
         agent = self.env.agent
         p, q = candidate.offset(PREGRASP_DISTANCE)
-        q_above = self.planner.ik((p + np.array([0.0, 0.0, ABOVE_SIDE_PREGRASP]), q), seed=q_pre)
+        # the pose above as the end of the straight line up from the pre-grasp: the same arm
+        # branch as the pre-grasp (a fresh IK may take another, whose lift ends in the table)
+        try:
+            q_above = self.planner.line_path(q_pre, (p + np.array([0.0, 0.0, ABOVE_SIDE_PREGRASP]), q))[-1]
+        except PlanningError:
+            q_above = None
+        if q_above is not None and self.planner.in_collision(q_above):
+            q_above = None
         if q_above is not None:
             self._run(self.planner.plan_to_qpos(agent.arm_qpos(), q_above))
             try:
