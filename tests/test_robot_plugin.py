@@ -669,27 +669,38 @@ def _fetched(robot, obj) -> None:
     assert robot.placements.get(obj.id) == "target"
 
 
+@contextlib.contextmanager
+def _scene(seed: int, scene_set: str):
+    """(robot, the true scene) of Table III's scene ``seed`` of ``scene_set``, looked at once."""
+    from plugins.robots.sapien_ur5e.robot_plugin import SapienUR5eRobot
+
+    robot = SapienUR5eRobot(objects="3-6", scene_set=scene_set)
+    try:
+        robot.reset(SceneSpec(seed=seed))
+        robot.observe()
+        yield robot, robot.ground_truth()
+    finally:
+        robot.close()
+
+
+def _fetched_with(robot, obj, loads) -> None:
+    """``obj`` grasped into the target area carrying ``loads``: a success, and all of them there."""
+    result = robot.execute(GraspAction(object=obj.id, category=obj.category, bbox=obj.bbox, destination="target",
+                                       carries=tuple(loads)))
+    assert result.success, result.failure_reason
+    assert all(robot.placements.get(k) == "target" for k in (obj.id, *loads))
+
+
 def test_a_bowl_lifted_off_a_plate_with_its_load_is_a_success_not_only_the_load():
     # scene 5 of the random set: a bowl on a plate with a lemon in it, all taken together; the
     # plate's floor, 6 mm above the table, still rose where the bowl had stood, and the depth
     # check called the bowl left behind
-    from plugins.robots.sapien_ur5e.robot_plugin import SapienUR5eRobot
-
-    robot = SapienUR5eRobot(objects="3-6", scene_set="random")
-    try:
-        robot.reset(SceneSpec(seed=5))
-        robot.observe()
-        truth = robot.ground_truth()
+    with _scene(5, "random") as (robot, truth):
         [bowl] = [o for o in truth.objects if o.category == "bowl"]
         assert [truth.objects[r.parent].category for r in truth.relations if r.child == bowl.id] == ["plate"]
-        loads = tuple(r.child for r in truth.relations if r.parent == bowl.id and r.kind == "stable")
+        loads = [r.child for r in truth.relations if r.parent == bowl.id and r.kind == "stable"]
         assert loads
-        result = robot.execute(GraspAction(object=bowl.id, category="bowl", bbox=bowl.bbox, destination="target",
-                                           carries=loads))
-        assert result.success, result.failure_reason
-        assert all(robot.placements.get(k) == "target" for k in (bowl.id, *loads))
-    finally:
-        robot.close()
+        _fetched_with(robot, bowl, loads)
 
 
 def test_a_grasp_whose_lift_would_drive_the_wrist_into_the_table_gives_way_to_one_that_lifts_clear():
@@ -697,20 +708,10 @@ def test_a_grasp_whose_lift_would_drive_the_wrist_into_the_table_gives_way_to_on
     # only a folded arm pose, whose straight lift pressed the wrist into the table, and neither
     # the carry nor the way home could be planned from there ("the start configuration is in
     # collision"); the rim pinch lifts clear
-    from plugins.robots.sapien_ur5e.robot_plugin import SapienUR5eRobot
-
-    robot = SapienUR5eRobot(objects="3-6", scene_set="paper")
-    try:
-        robot.reset(SceneSpec(seed=3))
-        robot.observe()
-        truth = robot.ground_truth()
+    with _scene(3, "paper") as (robot, truth):
         bowl = truth.objects[3]
         assert bowl.category == "bowl" and [r.child for r in truth.relations if r.parent == 3] == [4]
-        result = robot.execute(GraspAction(object=3, category="bowl", bbox=bowl.bbox, destination="target", carries=(4,)))
-        assert result.success, result.failure_reason
-        assert robot.placements.get(3) == "target" and robot.placements.get(4) == "target"
-    finally:
-        robot.close()
+        _fetched_with(robot, bowl, [4])
 
 
 def test_a_side_grasp_comes_down_to_its_pre_grasp_from_above_and_leaves_the_cup_standing():
