@@ -356,6 +356,12 @@ def read_recall_file(path: str | Path | None) -> dict | None:
         raise PluginError(f"the perception's recall file {path}: {exc}") from None
     if not isinstance(data, dict) or not isinstance(data.get("categories", {}), dict):
         raise PluginError(f"the perception's recall file {path}: not a {{'default', 'categories'}} mapping")
+    confusion = data.get("confusion", {})
+    if not isinstance(confusion, dict) or not all(
+            isinstance(row, dict) and all(isinstance(v, (int, float)) and not isinstance(v, bool) and 0.0 <= v <= 1.0
+                                          for v in row.values()) for row in confusion.values()):
+        raise PluginError(f"the perception's recall file {path}: 'confusion' is not a "
+                          f"{{category: {{other name: share in [0, 1]}}}} mapping")
     return data
 
 

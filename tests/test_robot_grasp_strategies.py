@@ -413,6 +413,25 @@ def test_a_rim_circle_comes_from_the_visible_arc_of_a_cut_off_bowl():
     assert rim_circle(inside, top_z=0.065) is None
 
 
+def test_a_box_is_cut_off_by_the_image_border_or_by_the_fingers_just_outside_it():
+    from plugins.robots.sapien_ur5e.grasp.candidate import GraspView
+    from plugins.robots.sapien_ur5e.grasp.points import cut_off
+
+    def view(bbox, near=None):
+        depth = np.full((480, 640), 590, np.uint16)  # the table
+        depth[200:260, 300:360] = 540  # an apple
+        if near is not None:
+            rows, cols = near
+            depth[rows, cols] = 140  # a finger, 14 cm from the camera
+        return GraspView("apple", bbox, depth, np.eye(3), np.eye(4))
+
+    assert cut_off(view((0.0, 200.0, 60.0, 260.0)))  # at the image's border
+    assert not cut_off(view((300.0, 200.0, 360.0, 260.0)))
+    assert cut_off(view((300.0, 200.0, 360.0, 260.0), near=(slice(260, 300), slice(280, 400))))  # the fingers below it
+    assert not cut_off(view((300.0, 200.0, 360.0, 260.0), near=(slice(300, 480), slice(280, 400))))  # farther off
+    assert not cut_off(view((300.0, 200.0, 360.0, 260.0), near=(slice(210, 220), slice(320, 330))))  # inside: its own top
+
+
 def test_a_side_grasp_holds_the_body_under_a_handle_standing_up_out_of_it():
     # a mug-like vessel 8 cm high with a spoon's handle rising 4 cm above its rim: the jaws
     # go to the body, not to the height band the handle and the rim share
@@ -466,15 +485,23 @@ def test_saucer_chord_leaves_a_loaded_saucer_and_a_narrow_rim_to_the_rim_grasps(
     assert saucer_chord(GraspView("saucer", bbox, depth, K, pose, carries=False)) == []
 
 
-def test_a_saucer_the_image_cuts_off_is_taken_at_the_chord_its_visible_rim_arc_gives():
+def test_a_saucer_the_image_cuts_off_is_taken_at_the_chord_its_visible_rim_arc_gives(monkeypatch):
+    from plugins.robots.sapien_ur5e.grasp import chord
+
     pose = camera_pose()
     depth, bbox = render(saucer_points(), pose)
     whole = grasp(saucer_chord, depth, pose, bbox, "saucer", carries=False)
     # the image ends a third of the way into the saucer's box (cropping rows keeps the intrinsics)
     rows = bbox[1] + (bbox[3] - bbox[1]) // 3
     cut = grasp(saucer_chord, depth[:rows], pose, (bbox[0], bbox[1], bbox[2], rows), "saucer", carries=False)
-    assert np.linalg.norm(cut.position[:2] - whole.position[:2]) < 0.006
     assert abs(float(cut.rotation[:2, 1] @ whole.rotation[:2, 1])) > 0.99  # the same chord's direction
+    # with the whole saucer's clearance the arc gives the whole saucer's chord; with its own
+    # (the arc's radius is nearer the rim's edge than a whole saucer's footprint) one nearer the centre
+    monkeypatch.setattr(chord, "RIM_CLEARANCE_CUT_OFF", chord.RIM_CLEARANCE)
+    same = grasp(saucer_chord, depth[:rows], pose, (bbox[0], bbox[1], bbox[2], rows), "saucer", carries=False)
+    assert np.linalg.norm(same.position[:2] - whole.position[:2]) < 0.006
+    centre = np.array([0.05, 0.0])  # saucer_points()'s
+    assert np.linalg.norm(cut.position[:2] - centre) < np.linalg.norm(same.position[:2] - centre) - 0.005
 
 
 def test_a_lemon_or_bread_lying_on_the_table_is_pinched_higher_than_an_upright_apple():

@@ -745,6 +745,9 @@ def test_a_fruit_the_image_shows_only_part_of_is_taken_with_the_jaws_wide_open(c
 
     with _isolated(category, trial_seed, place) as (robot, fruit, view):
         assert cut_off(view), cut_by
+        h, w = view.depth.shape
+        x1, y1, x2, y2 = view.bbox
+        assert (min(x1, y1) <= 2 or x2 >= w - 2 or y2 >= h - 2) == (cut_by == "the image's corner")
         assert top_down_centre(view)[0].opening == pytest.approx(MAX_STROKE)
         _fetched(robot, fruit)
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import pytest
 from py_trees.common import Status
 
@@ -177,6 +179,21 @@ def test_presence_after_misses_follows_the_recall():
     assert frames == {0.9: 3, 0.8: 4, 0.6: 7}
 
 
+def test_a_recall_file_with_confusions_is_checked_and_read(tmp_path):
+    from executive.nodes.presence import category_recall
+    from executive.plugins import PluginError, read_recall_file
+
+    path = tmp_path / "recall.json"
+    path.write_text(json.dumps({"default": 0.9, "categories": {"spoon": 0.9}, "confusion": {"spoon": {"fork": 0.05}}}))
+    recall = read_recall_file(path)
+    assert category_recall(recall, "spoon") == pytest.approx(0.95)
+    assert category_recall(recall, "bowl") == pytest.approx(0.9)  # the default: no confusions of its own
+    for bad in ({"spoon": {"fork": 1.5}}, {"spoon": 0.05}, {"spoon": {"fork": "often"}}):
+        path.write_text(json.dumps({"default": 0.9, "categories": {"spoon": 0.9}, "confusion": bad}))
+        with pytest.raises(PluginError, match="'confusion'"):
+            read_recall_file(path)
+
+
 def test_a_target_missed_for_one_frame_comes_back(tracker):
     tracker(scene((0, "bowl", 100), (1, "apple", 200)))
     assert tracker(scene((4, "apple", 200)))[:2] == (Status.SUCCESS, [4])  # bowl missed by the detector
@@ -331,14 +348,24 @@ def test_a_target_under_a_name_the_detector_is_measured_to_confuse_it_with_is_st
     assert frame(scene((0, "spoon", 100), (1, "knife", 300)), measured) == (Status.SUCCESS, [0])
     # the next look calls the spoon a fork, where it lay: still the target spoon
     assert frame(scene((4, "fork", 103), (5, "knife", 300)), measured) == (Status.SUCCESS, [4])
-    # a knife is no spoon: the detector was never seen to call spoons knives
-    status, ids = frame(scene((6, "knife", 300)), measured)
+    # a knife where the spoon lay is no spoon: the detector was never seen to call spoons knives
+    status, ids = frame(scene((6, "knife", 103)), measured)
     assert status is Status.FAILURE and ids == []
     # without the measured confusion the fork is no spoon
     tree.set("memory", None)
     frame(scene((0, "spoon", 100), (1, "knife", 300)), {"default": 0.9})
     status, ids = frame(scene((4, "fork", 103), (5, "knife", 300)), {"default": 0.9})
     assert status is Status.FAILURE and ids == []
+
+
+def test_a_target_missed_before_and_after_a_neighbours_grasp_is_still_a_target(tracker):
+    # the knife leant on the bowl; missed in the frame before the bowl's grasp and in the one
+    # after, it lay there all along: it is no second box of the bowl, and it is found again
+    tracker(scene((0, "bowl", 100), (1, "knife", 110)), targets="0,1")
+    assert tracker(scene((2, "bowl", 100)), targets="0,1")[:2] == (Status.SUCCESS, [2])
+    status, ids, error = tracker(scene(), targets="0,1", removed=[2])
+    assert status is Status.FAILURE and "no remaining target visible" in error
+    assert tracker(scene((5, "knife", 110)), targets="0,1")[:2] == (Status.SUCCESS, [5])
 
 
 def test_a_target_taken_for_gone_with_a_grasp_that_was_only_missed_is_found_again(tracker):

@@ -1,4 +1,5 @@
-"""Whether a target out of sight is still on the table: the lost-target rule of UpdateTargets.
+"""Whether a target out of sight is still on the table: the lost-target rule of UpdateTargets,
+and the names under which the tracking follows a target (the detector's measured confusions).
 
 Each frame that misses a target is evidence that it is gone, but weak evidence for a category the
 detector often misses; the perception's measured recall says how weak (docs/design.md section 7).
@@ -31,10 +32,12 @@ def category_recall(recall: Any, category: str) -> float | None:
     with the shares its ``confusion`` gives to other names the tracking follows it under."""
     if not isinstance(recall, dict):
         return None
-    value = (recall.get("categories") or {}).get(category, recall.get("default"))
+    categories = recall.get("categories") or {}
+    value = categories.get(category, recall.get("default"))
     if value is None:
         return None
-    row = (recall.get("confusion") or {}).get(category) if isinstance(recall.get("confusion"), dict) else None
+    # the confusions were measured with the category's own recall: not added to the default
+    row = (recall.get("confusion") or {}).get(category) if category in categories else None
     other = sum(float(v) for v in row.values()) if isinstance(row, dict) else 0.0
     return min(1.0, float(value) + other)
 

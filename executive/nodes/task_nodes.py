@@ -79,6 +79,8 @@ STACK_LEVEL_WEIGHT = 0.1  # box diagonals one level of stack height weighs in th
 # box diagonals an object under another name than the entry's weighs in the closest-pair order:
 # an object of the entry's own name as near is taken first
 OTHER_NAME_COST = 0.5
+# a target's box this much inside the box of an object of its category is a second box of it
+DUPLICATE_INSIDE = 0.8
 
 
 def stack_levels(scene: SceneGraph) -> dict[int, int]:
@@ -150,8 +152,8 @@ def match_targets(memory: list[dict], scene: SceneGraph, max_shift: float = MAX_
                   confused: dict[str, frozenset[str]] | None = None) -> list[int | None]:
     """Find remembered targets in a new scene; returns the matched object id per target (or None).
 
-    First pass: same category, box centre moved by at most ``max_shift`` of the target's box
-    diagonal, closest pairs first.  Second pass: a target still unmatched takes the nearest
+    First pass: same category (or a name ``confused`` allows), box centre moved by at most
+    ``max_shift`` of the target's box diagonal, closest pairs first.  Second pass: a target still unmatched takes the nearest
     unclaimed object of its category within ``max_push`` diagonals (a failed grasp can push a
     target out of its old box, not across the table: a target that left with another object
     must not turn into some other object of its category far away).  ``others``: remembered
@@ -244,7 +246,9 @@ class UpdateTargets(SyncAction):
     spoon the detector calls a fork in one frame is still the target spoon).
 
     A target that vanished in the first frame after a grasp into the target area, its box
-    overlapping the grasped object's, went with that grasp (a nest's other bowl): fetched.
+    overlapping the grasped object's, went with that grasp (a nest's other bowl): fetched.  So
+    did one already out of sight before that grasp whose box lay within the grasped object's and
+    named its category (or one the detector confuses it with): a detector's second box of it.
 
     With ``all`` every object in sight is a target; once the table looked empty, FAILURE (look
     again) until ``max_missing`` frames in a row showed it so: a missed detection of the last
@@ -280,7 +284,7 @@ class UpdateTargets(SyncAction):
         levels = stack_levels(scene)
         table: list[dict] | None
         counts: list[dict[str, int]]  # objects per category in each of the last frames, less those taken since
-        grasped = None  # (box, went to the target area) of the object the last grasp took
+        grasped = None  # (box, went to the target area, category) of the object the last grasp took
         if memory is None:
             targets: list[dict] = []
             for item in spec:
@@ -310,8 +314,8 @@ class UpdateTargets(SyncAction):
             # the grasped object (the first id) and where the grasp took it: a target goes to the
             # target area, anything else to the non-target area
             if removed_ids and table is not None:
-                box = next((o.get("bbox") for o in table if o.get("id") == removed_ids[0]), None)
-                grasped = (box, any(t.get("id") == removed_ids[0] for t in targets))
+                entry = next((o for o in table if o.get("id") == removed_ids[0]), {})
+                grasped = (entry.get("bbox"), any(t.get("id") == removed_ids[0] for t in targets), entry.get("category"))
             if removed:
                 fetched += [{"category": t["category"], "bbox": t.get("bbox"), "age": 0}
                             for t in targets if t.get("id") in removed]
@@ -334,14 +338,19 @@ class UpdateTargets(SyncAction):
             else:
                 target.update(bbox=_box(scene.object(obj_id)), id=obj_id, missing=0, level=levels.get(obj_id))
         if grasped is not None and grasped[0] is not None and grasped[1]:
-            # A target out of sight after a grasp into the target area of an object its box
-            # overlapped went with that grasp (a nest's other bowl, a cup under its spoon), or
-            # was never there but in a second box on the grasped object (a detector's duplicate,
-            # already gone before the grasp): it is fetched, and found again like any fetched
-            # target if it was only missed.  (Gone with a grasp into the other area, it is looked
+            # A target gone in the first frame after a grasp into the target area of an object
+            # its box overlapped went with that grasp (a nest's other bowl, a cup under its
+            # spoon): it is fetched, and found again like any fetched target if it was only
+            # missed.  One gone already before that grasp, its box lying within the grasped
+            # object's and of its category, was a second box of that object (a detector's
+            # duplicate): fetched with it.  (Gone with a grasp into the other area, it is looked
             # for and then lost.)
-            taken = [k for k, (t, box) in enumerate(zip(targets, previous_boxes))
-                     if t["id"] is None and _overlap(box, grasped[0])]
+            confused = confused_with(recall)
+            taken = [k for k, (t, old, box) in enumerate(zip(targets, previous_ids, previous_boxes))
+                     if t["id"] is None and (
+                         (old is not None and t["missing"] == 1 and _overlap(box, grasped[0]))
+                         or (old is None and _inside(box, grasped[0], DUPLICATE_INSIDE)
+                             and (grasped[2] == t["category"] or grasped[2] in confused.get(t["category"], ()))))]
             fetched += [{"category": targets[k]["category"], "bbox": previous_boxes[k], "age": 0} for k in taken]
             if table is not None:
                 table, counts = _taken_off(table, counts, {previous_ids[k] for k in taken} - {None})
@@ -406,6 +415,15 @@ def _overlap(a, b) -> bool:
     if a is None or b is None:
         return False
     return min(a[2], b[2]) > max(a[0], b[0]) and min(a[3], b[3]) > max(a[1], b[1])
+
+
+def _inside(a, b, share: float) -> bool:
+    """Whether at least ``share`` of box ``a``'s area lies inside box ``b``."""
+    if a is None or b is None:
+        return False
+    w, h = min(a[2], b[2]) - max(a[0], b[0]), min(a[3], b[3]) - max(a[1], b[1])
+    area = (a[2] - a[0]) * (a[3] - a[1])
+    return w > 0 and h > 0 and area > 0 and w * h >= share * area
 
 
 def _entry(obj, levels: dict[int, int]) -> dict:

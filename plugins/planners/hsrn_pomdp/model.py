@@ -5,7 +5,8 @@ Paper:
   natural parent; discount 0.8 (eq. 6);
 - transition: a grasp removes the object and what it carries with the category's success rate
   (``grasp_success_rates.json``); a failed grasp leaves the state unchanged;
-- observation: the product of the recalls of the removed set (``category_recall.json``).
+- observation: the product of the recalls of the removed set (``category_recall.json``; each
+  with the shares the detector gives the category's objects under names the tracking follows).
 
 Ours (the paper leaves these open):
 - eq. 4 is taken in expectation over the factored belief: the counts of natural and ordinary

@@ -116,7 +116,8 @@ class Arm:
         self.seconds += execute_trajectory(self.env, traj).sim_seconds
 
     def reach(self, groups):
-        """(candidate, pre-grasp arm pose, lean in degrees) of the first group the arm reaches, or None.
+        """(candidate, pre-grasp arm pose, lean in degrees) of the first group the arm reaches and
+        lifts clear from, or None.
 
         Straight down first, then leaning away from the robot (:data:`.retries.APPROACH_TILTS`);
         within a group the candidate whose pre-grasp is nearest the arm's pose in joint space.
@@ -125,39 +126,52 @@ class Arm:
         planned) gives way to the next group or lean; only where none lifts clear is the first
         reachable grasp taken.
         """
-        planner = self.planner
         q_start = self.qpos()
         fallback = None
         for tilt in APPROACH_TILTS:
             for group in groups:
-                chosen, best = None, None
-                for candidate in group:
-                    if tilt and candidate.kind == "handle_end":
-                        continue  # its approach runs along the handle: leaning it would miss the handle
-                    candidate = tilted(candidate, tilt, self.base_xy()) if tilt else candidate
-                    planner.set_gripper_opening(candidate.opening)
-                    q_pre = planner.ik(candidate.offset(PREGRASP_DISTANCE), seed=q_start)
-                    if q_pre is None:
-                        continue
-                    q_grasp = planner.ik(candidate.pose(), seed=q_pre)
-                    if q_grasp is None:
-                        continue
-                    clear = self._lift_clear(candidate, q_pre)
-                    if not clear:
-                        # the grasp's own IK may lie in another arm branch: the pre-grasp in that one
-                        q_other = planner.ik(candidate.offset(PREGRASP_DISTANCE), seed=q_grasp)
-                        if q_other is not None and self._lift_clear(candidate, q_other):
-                            q_pre, clear = q_other, True
-                    key = (not clear, float(np.abs(q_pre - q_start).sum()))
-                    if chosen is None or key < best:
-                        chosen, best = (candidate, q_pre), key
-                if chosen is None:
+                found = self._nearest_in_group(group, tilt, q_start)
+                if found is None:
                     continue
-                if not best[0]:
-                    return chosen[0], chosen[1], tilt
+                candidate, q_pre, clear = found
+                if clear:
+                    return self._chosen(candidate, q_pre, tilt)
                 if fallback is None:
-                    fallback = (chosen[0], chosen[1], tilt)
-        return fallback
+                    fallback = (candidate, q_pre, tilt)
+        return None if fallback is None else self._chosen(*fallback)
+
+    def _chosen(self, candidate, q_pre, tilt: float):
+        # the planner's collision checks assume the chosen grasp's opening, not the last one looked at
+        self.planner.set_gripper_opening(candidate.opening)
+        return candidate, q_pre, tilt
+
+    def _nearest_in_group(self, group, tilt: float, q_start):
+        """(candidate, pre-grasp arm pose, whether its lift is clear) of ``group`` leant by ``tilt``:
+        the reachable candidate whose pre-grasp is nearest ``q_start``, a clear lift first; None
+        where the arm reaches none."""
+        planner = self.planner
+        best = None
+        for candidate in group:
+            if tilt and candidate.kind == "handle_end":
+                continue  # its approach runs along the handle: leaning it would miss the handle
+            candidate = tilted(candidate, tilt, self.base_xy()) if tilt else candidate
+            planner.set_gripper_opening(candidate.opening)
+            q_pre = planner.ik(candidate.offset(PREGRASP_DISTANCE), seed=q_start)
+            if q_pre is None:
+                continue
+            q_grasp = planner.ik(candidate.pose(), seed=q_pre)
+            if q_grasp is None:
+                continue
+            clear = self._lift_clear(candidate, q_pre)
+            if not clear:
+                # the grasp's own IK may lie in another arm branch: the pre-grasp in that one
+                q_other = planner.ik(candidate.offset(PREGRASP_DISTANCE), seed=q_grasp)
+                if q_other is not None and self._lift_clear(candidate, q_other):
+                    q_pre, clear = q_other, True
+            key = (not clear, float(np.abs(q_pre - q_start).sum()))
+            if best is None or key < best[0]:
+                best = (key, candidate, q_pre, clear)
+        return None if best is None else best[1:]
 
     def _lift_clear(self, candidate, q_pre) -> bool:
         """Whether the straight lift after the straight approach from ``q_pre`` (the moves
@@ -220,14 +234,14 @@ class Arm:
         """To a side grasp's pre-grasp pose from above it (:data:`ABOVE_SIDE_PREGRASP`), else straight there."""
         agent = self.env.agent
         p, q = candidate.offset(PREGRASP_DISTANCE)
+        above = (p + np.array([0.0, 0.0, ABOVE_SIDE_PREGRASP]), q)
         # the pose above as the end of the straight line up from the pre-grasp: the same arm
-        # branch as the pre-grasp (a fresh IK may take another, whose lift ends in the table)
+        # branch as the pre-grasp (a fresh IK may take another, whose lift ends in the table);
+        # where that line is blocked, a fresh IK of it
         try:
-            q_above = self.planner.line_path(q_pre, (p + np.array([0.0, 0.0, ABOVE_SIDE_PREGRASP]), q))[-1]
+            q_above = self.planner.line_path(q_pre, above)[-1]
         except PlanningError:
-            q_above = None
-        if q_above is not None and self.planner.in_collision(q_above):
-            q_above = None
+            q_above = self.planner.ik(above, seed=q_pre)
         if q_above is not None:
             self._run(self.planner.plan_to_qpos(agent.arm_qpos(), q_above))
             try:

@@ -31,8 +31,8 @@ TABLE_CLEARANCE = 0.002  # fingertips this far above the table, well under the r
 # the margin left; each millimetre more presses the rim more obliquely
 RIM_CLEARANCE = 0.005
 # a saucer the image cuts off is measured by the circle through its rim's visible arc, whose
-# radius (the farthest visible points) falls 1.5-2.5 mm short of the rim's edge: the corners
-# then aim just inside that circle, which holds best of the clearances tried (docs/results.md)
+# radius (the farthest visible points) falls 1.5-2.5 mm short of the rim's edge, against 4-5 mm
+# for the footprint of a saucer seen whole: the corners aim just inside that circle
 RIM_CLEARANCE_CUT_OFF = -0.001
 # the rim's normal at the contacts turns at most this far from the jaw axis: pressed more
 # obliquely (a rim much wider than the stroke) the rim slides out between the pads
@@ -45,7 +45,8 @@ def saucer_chord(view: GraspView) -> list[GraspCandidate]:
         return []
     measure, radial = measured_object(view)
     centre, radius = measure.centre[:2], max(measure.length, measure.width) / 2
-    if cut_off(view):
+    partial = cut_off(view)
+    if partial:
         # the image cuts the saucer off: its visible points say neither its centre nor its size;
         # the circle through the rim's visible arc gives the centre, and the farthest visible
         # points from it the rim's edge (as the footprint would, had the whole saucer been seen)
@@ -57,7 +58,7 @@ def saucer_chord(view: GraspView) -> list[GraspCandidate]:
         radial = centre - np.asarray(view.robot_xy, dtype=np.float64)
         radial = radial / max(float(np.linalg.norm(radial)), 1e-9)
     half_open = MAX_STROKE / 2
-    clear = radius + (RIM_CLEARANCE_CUT_OFF if cut_off(view) else RIM_CLEARANCE)
+    clear = radius + (RIM_CLEARANCE_CUT_OFF if partial else RIM_CLEARANCE)
     # the pads' corners nearest the centre must pass outside the rim: how far out from the
     # centre those corners lie, along the radial, sets the chord
     inner_corner = math.sqrt(max(clear * clear - half_open * half_open, 0.0))

@@ -9,7 +9,9 @@ Two ways to read an object off the depth, used by different strategies:
   **support level** under the object (a low percentile of the heights: the table, or the plate
   it lies on) and the object's points clearly above it (:class:`SupportedObject`).
 
-:func:`refine_box` shrinks a loose detector box to the one thing standing in it first.
+:func:`refine_box` shrinks a loose detector box to the one thing standing in it first;
+:func:`cut_off` says whether the image shows only part of the object (its box at the image's
+border or at the robot's own fingers), where a measurement of the visible part is not the object's.
 """
 
 from __future__ import annotations
@@ -32,23 +34,24 @@ MIN_POINTS = 20  # a supported object needs this many depth points
 SIDE_BODY_BAND_SHARE = 0.5  # body_top: a slice narrower than this share of the widest is no body
 EDGE_PX = 2  # a box this close to the image border is cut off by it
 # the robot's own fingers show in the wrist camera's image this near (the table lies 0.4-0.8 m
-# away); a box with such pixels within this many pixels around it is cut off by them
+# away); a box with such pixels in this margin just outside it is cut off by them
 HAND_DEPTH_MM = 300
-HAND_RING_PX = 4
+HAND_MARGIN_PX = 4
 
 
 def cut_off(view: GraspView) -> bool:
     """Whether the image shows only part of the object: its box touches the image border, or
-    the robot's own fingers, which hide what lies beyond them."""
+    the robot's own fingers just outside it, which hide what lies beyond them."""
     depth = np.asarray(view.depth)
     h, w = depth.shape
     x1, y1, x2, y2 = (float(c) for c in view.bbox)
     if x1 <= EDGE_PX or y1 <= EDGE_PX or x2 >= w - EDGE_PX or y2 >= h - EDGE_PX:
         return True
-    u0, v0 = max(0, int(x1) - HAND_RING_PX), max(0, int(y1) - HAND_RING_PX)
-    u1, v1 = min(w, int(math.ceil(x2)) + HAND_RING_PX), min(h, int(math.ceil(y2)) + HAND_RING_PX)
-    around = depth[v0:v1, u0:u1]
-    return bool(np.any((around > 0) & (around < HAND_DEPTH_MM)))
+    u0, v0 = max(0, int(x1) - HAND_MARGIN_PX), max(0, int(y1) - HAND_MARGIN_PX)
+    u1, v1 = min(w, int(math.ceil(x2)) + HAND_MARGIN_PX), min(h, int(math.ceil(y2)) + HAND_MARGIN_PX)
+    near = (depth[v0:v1, u0:u1] > 0) & (depth[v0:v1, u0:u1] < HAND_DEPTH_MM)
+    near[int(y1) - v0:int(math.ceil(y2)) - v0, int(x1) - u0:int(math.ceil(x2)) - u0] = False  # the box itself
+    return bool(near.any())
 
 
 # ---------------------------------------------------------------------- points

@@ -9,6 +9,9 @@
   visible, at half their height; cutlery at the best grip along a raised utensil
   (:func:`.utensil.utensil_grip`), else at its volume's centroid with the fingertips at the
   support -- a fork is only 4 mm thick.
+
+A fruit round from above that the image shows only part of (:func:`.points.cut_off`) is taken
+with the jaws wide open by both: its width is unknown.
 """
 
 from __future__ import annotations
