@@ -6,8 +6,9 @@ The calibration (`executive calibrate grasps`) grasps isolated objects; the epis
 among others: a bowl in a nest, a knife leaning on a rim, an apple in a bowl.  For each scene of
 Table III's generator (3-6 objects, seeds as given) and each object of the given categories, the
 scene is reset and that object grasped into the target area, carrying what stably rests on it
-(the robot's perception-based grasp; the box is the object's visible box).  Prints one line per
-grasp (what it lies on and what lies on it, the grasp kind, the result, what left the table) and
+(directly or on something that does, as the planners' ``carries``; the robot's
+perception-based grasp; the box is the object's visible box).  Prints one line per
+grasp (what it lies on and what lies on it, the result, what left the table) and
 the successes the robot reported per category, and how many of them took exactly the object and
 what rests on it (not more, as the outer bowl of a nest, and not less, as the bowl alone off the
 plate that was grasped);
@@ -27,6 +28,20 @@ from executive.messages import GraspAction, SceneSpec
 from plugins.robots.sapien_ur5e.dataset.commands import parse_range
 from plugins.robots.sapien_ur5e.robot_plugin import SapienUR5eRobot
 from plugins.robots.sapien_ur5e.world.scene_sampler import SCENE_SETS
+
+
+def _stable_load(truth, obj_id: int) -> set[int]:
+    """What rests stably on ``obj_id``, directly or on something that does (a nest's upper bowls),
+    as the planners' ``carries`` says: it comes along when the object is lifted."""
+    load: set[int] = set()
+    stack = [obj_id]
+    while stack:
+        parent = stack.pop()
+        for r in truth.relations:
+            if r.parent == parent and r.kind == "stable" and r.child not in load and r.child != obj_id:
+                load.add(r.child)
+                stack.append(r.child)
+    return load
 
 
 def main() -> int:
@@ -52,7 +67,7 @@ def main() -> int:
                 robot.observe()
                 truth = robot.ground_truth()
                 obj = truth.object(obj_id)
-                carries = tuple(r.child for r in truth.relations if r.parent == obj_id and r.kind == "stable")
+                carries = tuple(sorted(_stable_load(truth, obj_id)))
                 result = robot.execute(GraspAction(object=obj_id, category=obj.category, bbox=obj.bbox,
                                                    destination="target", carries=carries))
                 record = {
