@@ -153,6 +153,8 @@ def test_an_empty_bowl_nested_in_another_is_taken_from_inside_with_the_fingers_c
     assert g.approach[2] == pytest.approx(-1.0)
     view = GraspView("bowl", inner_box, depth, K, pose, carries=False)
     assert [group[0].kind for group in grasp_groups(view, attempt=0)][:2] == ["inside", "rim"]
+    # a bowl that slipped off the spread fingers: the rim pinch next, taking the nest whole
+    assert grasp_groups(view, attempt=2)[0][0].kind == "rim"
     # a grasp that carries something (the outer bowl's, with the inner bowl in it) gets none: its
     # box shows the inner bowl's rim
     assert inside_spread(GraspView("bowl", outer_box, depth, K, pose, carries=True)) == []

@@ -72,7 +72,7 @@ def grasp_groups(view: GraspView, planner: str = "grasp_pose", attempt: int = 0)
     The box is first shrunk to the thing standing in it (:func:`.points.refine_box`).  A side
     approach whose fingers would run into something (``GraspCandidate.path_clear``), and any
     grasp where an empty nested bowl's inside grasp applies, give way to the grasps from above,
-    the inside grasp first, then the rim pinch -- on the first and every other attempt only: what blocks the path may be
+    the inside grasp first at the first attempt, the rim pinch first at every other attempt after it: what blocks the path may be
     the object itself (a bowl lying on its side), and then the side grasp is the one that holds.
     """
     if view.category not in CATEGORIES:
@@ -94,9 +94,10 @@ def grasp_groups(view: GraspView, planner: str = "grasp_pose", attempt: int = 0)
             groups.append(group)
     nested = any(g[0].kind == "inside" for g in groups)  # an empty bowl within another's wall
     if attempt % 2 == 0 and (nested or any(not g[0].path_clear for g in groups)):
-        # from above: an empty nested bowl from inside first (a rim pinch would take the outer
-        # bowl along), then the rim
-        first = ("inside", "rim")
+        # from above: an empty nested bowl from inside at its first try (a rim pinch would take
+        # the outer bowl along), the rim at the later ones (the nest taken whole beats a bowl
+        # that slips off the spread fingers every time)
+        first = ("inside", "rim") if attempt == 0 else ("rim",)
         groups = sorted(groups, key=lambda g: first.index(g[0].kind) if g[0].kind in first else len(first))
     if not groups:
         raise GraspError(f"no object in the box's depth points ({'; '.join(errors)})")
