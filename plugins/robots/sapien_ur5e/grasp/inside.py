@@ -38,9 +38,9 @@ INSIDE_FREE_SHARE = 0.55
 INSIDE_BLOCKING_POINTS = 10
 # the bowl's inner radius at the rim's top: rim radius less the wall (a bowl's wall is 6 mm)
 WALL = 0.006
-# a wall around the bowl: this many depth points in a ring outside its own wall, higher than its
-# fingertips (an outer bowl's rim top lies 5-30 mm outside the inner's rim circle, and never
-# lower than the inner bowl's fingertips)
+# a wall around the bowl: depth points in the ring this far outside its rim circle (beyond its
+# own wall), higher than its fingertips (an outer bowl's rim top lies 5-30 mm outside the inner's
+# rim circle, and never lower than the inner bowl's fingertips)
 SURROUND_FROM = WALL + 0.001
 SURROUND_REACH = 0.035
 # ... all around it: in this many of 8 sectors about its centre (a knife leaning on a lone
