@@ -9,7 +9,6 @@ from executive.messages import Observation
 from plugins.robots.sapien_ur5e.grasp.candidate import PAD_HALF_LENGTH, GraspError, GraspView
 from plugins.robots.sapien_ur5e.grasp.chord import saucer_chord
 from plugins.robots.sapien_ur5e.grasp.handle_end import HANDLE_END_INSET, handle_end
-from plugins.robots.sapien_ur5e.grasp.inside import INSIDE_DEPTH, inside_spread
 from plugins.robots.sapien_ur5e.grasp.rim import plate_rim, rim_circle
 from plugins.robots.sapien_ur5e.grasp.side import side_band
 from plugins.robots.sapien_ur5e.grasp.strategies import grasp_groups
@@ -126,48 +125,6 @@ def test_side_approach_to_a_nested_bowl_is_reported_blocked_by_the_outer_bowl():
     assert not grasp(side_band, depth, pose, inner_box, "bowl").path_clear
     alone, alone_box = render(bowl_points(centre=centre), pose)
     assert grasp(side_band, alone, pose, alone_box, "bowl").path_clear
-
-
-def _nest(inner_load=None):
-    """(depth, the inner bowl's box, the outer bowl's box, the inner bowl's rim top z) of a nest of two bowls."""
-    pose = camera_pose()
-    centre = (0.05, 0.05)
-    outer = bowl_points(centre=centre, rim=0.085, foot=0.045, height=0.07)
-    inner = bowl_points(centre=centre, rim=0.062, foot=0.03, height=0.055) + np.array([0.0, 0.0, 0.012])
-    parts = [outer, inner] + ([] if inner_load is None else [inner_load])
-    depth, _ = render(np.concatenate(parts), pose)
-    _, inner_box = render(inner, pose)
-    _, outer_box = render(outer, pose)
-    return depth, inner_box, outer_box, 0.067  # the inner bowl's rim: 55 mm tall, 12 mm up
-
-
-def test_an_empty_bowl_nested_in_another_is_taken_from_inside_with_the_fingers_closed():
-    """No room between the two walls for a pad: the closed fingers go down at the inner bowl's
-    centre, their tips under its rim, and spread; a side grasp's blocked path puts this first."""
-    pose = camera_pose()
-    depth, inner_box, outer_box, inner_top = _nest()
-    g = grasp(inside_spread, depth, pose, inner_box, "bowl", carries=False)
-    assert g.kind == "inside" and g.opening == 0.0
-    assert np.linalg.norm(g.position[:2] - [0.05, 0.05]) < 0.006
-    assert g.position[2] - PAD_HALF_LENGTH == pytest.approx(inner_top - INSIDE_DEPTH, abs=0.004)
-    assert g.approach[2] == pytest.approx(-1.0)
-    view = GraspView("bowl", inner_box, depth, K, pose, carries=False)
-    assert [group[0].kind for group in grasp_groups(view, attempt=0)][:2] == ["inside", "rim"]
-    # a bowl that slipped off the spread fingers: the rim pinch next, taking the nest whole
-    assert grasp_groups(view, attempt=2)[0][0].kind == "rim"
-    # a grasp that carries something (the outer bowl's, with the inner bowl in it) gets none: its
-    # box shows the inner bowl's rim
-    assert inside_spread(GraspView("bowl", outer_box, depth, K, pose, carries=True)) == []
-    # an apple the planner did not know of fills the inner bowl: no way in for the fingers
-    apple = sphere_points(centre=(0.05, 0.05), radius=0.022) + np.array([0.0, 0.0, 0.018])  # under the rim
-    loaded, _, _, _ = _nest(inner_load=apple)
-    with pytest.raises(GraspError, match="fingers' way"):
-        inside_spread(GraspView("bowl", inner_box, loaded, K, pose, carries=False))
-    assert inside_spread(GraspView("mug", inner_box, depth, K, pose, carries=False)) == []  # bowls only
-    # a bowl standing free keeps its side grasp
-    alone, alone_box = render(bowl_points(centre=(0.05, 0.05)), pose)
-    assert inside_spread(GraspView("bowl", alone_box, alone, K, pose, carries=False)) == []
-    assert grasp_groups(GraspView("bowl", alone_box, alone, K, pose, carries=False))[0][0].kind == "side"
 
 
 def test_a_blocked_side_approach_gives_way_to_the_rim_pinch_on_every_other_attempt(monkeypatch):

@@ -643,21 +643,6 @@ def test_a_side_grasp_presses_a_vessel_with_a_bounded_squeeze_not_the_force_limi
     assert close_target(banana) == pytest.approx(0.017 - SIDE_SQUEEZE_DEPTH)
 
 
-def test_an_inside_grasp_holds_while_the_fingers_stop_short_of_their_full_spread():
-    import dataclasses
-
-    from plugins.robots.sapien_ur5e.arm import close_target
-    from plugins.robots.sapien_ur5e.grasp.candidate import MAX_STROKE
-    from plugins.robots.sapien_ur5e.outcome import HOLD_MIN_OPENING, jaws_hold
-
-    inside = dataclasses.replace(_candidate(kind="inside"), opening=0.0)
-    assert close_target(inside) == MAX_STROKE / 2  # spread with the force limit
-    assert jaws_hold(inside, 0.052)  # the backs stopped on the bowl's wall
-    assert not jaws_hold(inside, MAX_STROKE - 0.001)  # spread into nothing
-    rim = _candidate(kind="rim")
-    assert jaws_hold(rim, 0.03) and not jaws_hold(rim, HOLD_MIN_OPENING / 2)
-
-
 @contextlib.contextmanager
 def _isolated(category: str, trial_seed: int, place: tuple[float, float] | None = None):
     """(robot, the object, its GraspView) of an isolated trial as `executive calibrate grasps` sets it
@@ -727,17 +712,6 @@ def test_a_grasp_whose_lift_would_drive_the_wrist_into_the_table_gives_way_to_on
         bowl = truth.objects[3]
         assert bowl.category == "bowl" and [r.child for r in truth.relations if r.parent == 3] == [4]
         _fetched_with(robot, bowl, [4])
-
-
-def test_the_empty_inner_bowl_of_a_nest_is_lifted_from_inside_without_the_outer_one():
-    # paper-like scene 1: a bowl nested in a bigger one, a few millimetres between their walls;
-    # the rim pinch's outer pad came down outside both walls and took the outer bowl along
-    with _scene(1, "paper") as (robot, truth):
-        inner = truth.objects[3]
-        assert inner.category == "bowl" and [r.parent for r in truth.relations if r.child == 3] == [2]
-        result = robot.execute(GraspAction(object=3, category="bowl", bbox=inner.bbox, destination="target"))
-        assert result.success, result.failure_reason
-        assert result.moved == (robot.object_name(3),)
 
 
 def test_a_side_grasp_comes_down_to_its_pre_grasp_from_above_and_leaves_the_cup_standing():

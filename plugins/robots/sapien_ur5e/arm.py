@@ -12,8 +12,7 @@ import math
 import numpy as np
 
 from .motion import MotionPlanner, PlanningError, time_parameterize
-from .grasp.candidate import MAX_STROKE
-from .outcome import holds_a_wall, jaws_hold
+from .outcome import HOLD_MIN_OPENING, holds_a_wall
 from .retries import APPROACH_TILTS, tilted
 from .robot_world import AREAS
 from .rotations import matrix_to_quat, quat_to_matrix, yaw_matrix
@@ -49,8 +48,6 @@ def _numpy(x) -> np.ndarray:
 
 def close_target(candidate, cutlery: bool = False) -> float:
     """Where the jaws aim when they close on ``candidate`` (metres per side from the tool axis)."""
-    if candidate.kind == "inside":  # the fingers spread against the wall, pressing with the force limit
-        return MAX_STROKE / 2
     if cutlery:
         return CUTLERY_SQUEEZE_TARGET
     if candidate.squeeze_width is not None:  # a vessel from the side, a lying body from above
@@ -212,9 +209,7 @@ class Arm:
         closed = agent.gripper_opening()
         detail["closed_opening"] = round(closed, 4)
         thin = holds_a_wall(candidate, closed)
-        if not jaws_hold(candidate, closed) or thin:
-            if candidate.kind == "inside":
-                detail["slip"] = "the fingers spread inside the bowl without meeting its wall"
+        if closed < HOLD_MIN_OPENING or thin:
             if thin:
                 # a fruit's body cannot squeeze to a fraction of its width: the pads caught a thin
                 # wall, that of the bowl or plate it lies in, and lifting would take that along
@@ -228,7 +223,7 @@ class Arm:
         self._run(self._line(agent.arm_qpos(), (p + np.array([0.0, 0.0, LIFT_HEIGHT]), q)))
         self.hold(0.2)
         detail["lifted_opening"] = round(agent.gripper_opening(), 4)
-        if not jaws_hold(candidate, agent.gripper_opening()):
+        if agent.gripper_opening() < HOLD_MIN_OPENING:
             detail["slip"] = "the object slipped out of the gripper during the lift"
             # a knife wedged in the closed pads reads as nothing held: let go of it here, not over a bin
             self._jaws(candidate.opening / 2)
@@ -285,7 +280,7 @@ class Arm:
         self._run(time_parameterize(path, CARRY_SPEED_SCALE * planner.velocity_limits,
                                     CARRY_SPEED_SCALE * planner.acceleration_limits))
         detail["carried_opening"] = round(agent.gripper_opening(), 4)
-        if not jaws_hold(candidate, agent.gripper_opening()):
+        if agent.gripper_opening() < HOLD_MIN_OPENING:
             detail["slip"] = "the object fell out of the gripper during the carry"
         self._jaws(candidate.opening / 2 + 0.01)
         self.hold(0.4)

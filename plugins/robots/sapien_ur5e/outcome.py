@@ -8,15 +8,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from .grasp.candidate import MAX_STROKE
 from .grasp.points import backproject_box
 
-__all__ = ["HOLD_MIN_OPENING", "ONLY_LOAD_LIFTED", "holds_a_wall", "jaws_hold", "object_stayed"]
+__all__ = ["HOLD_MIN_OPENING", "ONLY_LOAD_LIFTED", "holds_a_wall", "object_stayed"]
 
 HOLD_MIN_OPENING = 0.002  # m: jaws closed further than this hold nothing
-# an inside grasp (the fingers spread against a bowl's wall): jaws opened this near their full
-# stroke spread into nothing
-INSIDE_FREE_MARGIN = 0.006
 # a top-down body grasp (fruit, bread) closed below this share of the object's measured width
 # and below the absolute limit holds a wall (a bowl's is 6 mm), not the body: the smallest fruit
 # body is about 30 mm, and the absolute limit keeps a width measured too large (the box takes in
@@ -24,14 +20,6 @@ INSIDE_FREE_MARGIN = 0.006
 THIN_HOLD_SHARE = 0.4
 THIN_HOLD_MAX = 0.015
 ONLY_LOAD_LIFTED = "only what lay on the object was lifted: the object itself stayed on the table"
-
-
-def jaws_hold(candidate, opening: float) -> bool:
-    """Whether jaws at ``opening`` metres hold something: closed on it, or for an inside grasp
-    spread against its wall short of their full stroke."""
-    if candidate.kind == "inside":
-        return HOLD_MIN_OPENING <= opening < MAX_STROKE - INSIDE_FREE_MARGIN
-    return opening >= HOLD_MIN_OPENING
 
 
 def holds_a_wall(candidate, closed: float) -> bool:

@@ -94,8 +94,7 @@ class UR5e2F140(BaseAgent):
     uid = AGENT_UID
     urdf_path = str(URDF_PATH)
     urdf_config = dict(
-        # rubber pads on ceramic/fruit (the gripping faces, and the backs for an inside grasp);
-        # the rest of the gripper is plastic
+        # rubber pads on ceramic/fruit; the rest of the gripper is plastic
         _materials=dict(
             pad=dict(static_friction=1.5, dynamic_friction=1.2, restitution=0.0),
             finger=dict(static_friction=0.5, dynamic_friction=0.4, restitution=0.0),
@@ -103,8 +102,6 @@ class UR5e2F140(BaseAgent):
         link=dict(
             left_pad=dict(material="pad", patch_radius=0.02, min_patch_radius=0.01),
             right_pad=dict(material="pad", patch_radius=0.02, min_patch_radius=0.01),
-            left_back_pad=dict(material="pad", patch_radius=0.02, min_patch_radius=0.01),
-            right_back_pad=dict(material="pad", patch_radius=0.02, min_patch_radius=0.01),
             left_finger=dict(material="finger"),
             right_finger=dict(material="finger"),
         ),
@@ -161,8 +158,6 @@ class UR5e2F140(BaseAgent):
         self.right_pad = sapien_utils.get_obj_by_name(self.robot.get_links(), "right_pad")
         self.left_finger = sapien_utils.get_obj_by_name(self.robot.get_links(), "left_finger")
         self.right_finger = sapien_utils.get_obj_by_name(self.robot.get_links(), "right_finger")
-        self.left_back_pad = sapien_utils.get_obj_by_name(self.robot.get_links(), "left_back_pad")
-        self.right_back_pad = sapien_utils.get_obj_by_name(self.robot.get_links(), "right_back_pad")
 
     # ------------------------------------------------------------------ queries
     @property
@@ -183,15 +178,14 @@ class UR5e2F140(BaseAgent):
         return float(_numpy(controller._target_qpos).reshape(-1)[0])
 
     def is_grasping(self, object=None, min_force: float = 0.5) -> torch.Tensor:
-        """Both jaws (a pad, its finger or the finger's back pad) press on ``object`` with at least
-        ``min_force`` newtons."""
+        """Both pads (or fingers) press on ``object`` with at least ``min_force`` newtons."""
         if object is None:
             raise ValueError("is_grasping needs the object to check")
         forces = []
-        for parts in ((self.left_pad, self.left_finger, self.left_back_pad),
-                      (self.right_pad, self.right_finger, self.right_back_pad)):
-            forces.append(sum(torch.linalg.norm(self.scene.get_pairwise_contact_forces(part, object), dim=-1)
-                              for part in parts))
+        for pad, finger in ((self.left_pad, self.left_finger), (self.right_pad, self.right_finger)):
+            f = torch.linalg.norm(self.scene.get_pairwise_contact_forces(pad, object), dim=-1)
+            f = f + torch.linalg.norm(self.scene.get_pairwise_contact_forces(finger, object), dim=-1)
+            forces.append(f)
         return torch.logical_and(forces[0] >= min_force, forces[1] >= min_force)
 
     def rest(self) -> None:

@@ -2,7 +2,7 @@
 
 - :mod:`.candidate`: the protocol -- :class:`~.candidate.GraspView` in, :class:`~.candidate.GraspCandidate` out
 - :mod:`.points`: the object's depth points, measured or above its support level
-- :mod:`.side`, :mod:`.rim`, :mod:`.chord`, :mod:`.inside`, :mod:`.top_down`, :mod:`.handle_end`: the approaches
+- :mod:`.side`, :mod:`.rim`, :mod:`.top_down`, :mod:`.handle_end`: the approaches
   (:mod:`.utensil`: where along a utensil to hold it)
 - :mod:`.strategies`: which approaches each category tries, in which order
 """

@@ -56,7 +56,7 @@ class GraspCandidate:
     rotation: np.ndarray  # (3, 3) world-from-TCP: z = approach direction, y = jaw closing axis
     approach: np.ndarray  # (3,) unit, the direction the TCP moves in the last stretch
     opening: float  # metres between the pads before closing
-    kind: str  # "top_down", "side", "rim", "chord", "handle_end" or "inside" (the fingers spread in a bowl)
+    kind: str  # "top_down", "side", "rim", "chord" or "handle_end"
     support_z: float
     top_z: float
     # the object's width between the jaws from the depth points (None where the jaws do not

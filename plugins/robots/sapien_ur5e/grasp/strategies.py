@@ -14,7 +14,6 @@ from ..world.tableware import CATEGORIES, CUTLERY
 from .candidate import GraspCandidate, GraspError, GraspStrategy, GraspView
 from .chord import saucer_chord
 from .handle_end import handle_end
-from .inside import inside_spread
 from .points import refine_box
 from .rim import plate_rim, rim_pinch
 from .side import side_band, side_half_height
@@ -26,7 +25,7 @@ STRATEGIES: dict[str, GraspStrategy] = {
     "side_band": side_band, "side_half_height": side_half_height,
     "plate_rim": plate_rim, "rim_pinch": rim_pinch, "saucer_chord": saucer_chord,
     "top_down_centre": top_down_centre, "top_down_grip": top_down_grip,
-    "handle_end": handle_end, "inside_spread": inside_spread,
+    "handle_end": handle_end,
 }
 
 _VESSELS = ("bowl", "mug", "cup", "glass")
@@ -49,7 +48,6 @@ GRASP_TABLES = {
     # measured grasp stays 6 mm above the table, more than a fork is thick)
     "grasp_pose": GraspTable({
         **{c: ("side_band", "rim_pinch") for c in _VESSELS},
-        "bowl": ("side_band", "rim_pinch", "inside_spread"),
         "plate": ("plate_rim", "rim_pinch"),
         "saucer": ("saucer_chord", "plate_rim", "rim_pinch"),
         **{c: ("top_down_centre", "top_down_grip") for c in _BODIES},
@@ -70,9 +68,8 @@ def grasp_groups(view: GraspView, planner: str = "grasp_pose", attempt: int = 0)
     """Groups of candidates for ``view``'s object, preferred first (``attempt``: its failed tries so far).
 
     The box is first shrunk to the thing standing in it (:func:`.points.refine_box`).  A side
-    approach whose fingers would run into something (``GraspCandidate.path_clear``), and any
-    grasp where an empty nested bowl's inside grasp applies, give way to the grasps from above,
-    the inside grasp first at the first attempt, the rim pinch first at every other attempt after it: what blocks the path may be
+    approach whose fingers would run into something (``GraspCandidate.path_clear``) gives way
+    to the rim pinch -- on the first and every other attempt only: what blocks the path may be
     the object itself (a bowl lying on its side), and then the side grasp is the one that holds.
     """
     if view.category not in CATEGORIES:
@@ -92,13 +89,8 @@ def grasp_groups(view: GraspView, planner: str = "grasp_pose", attempt: int = 0)
             continue
         if group:
             groups.append(group)
-    nested = any(g[0].kind == "inside" for g in groups)  # an empty bowl within another's wall
-    if attempt % 2 == 0 and (nested or any(not g[0].path_clear for g in groups)):
-        # from above: an empty nested bowl from inside at its first try (a rim pinch would take
-        # the outer bowl along), the rim at the later ones (the nest taken whole beats a bowl
-        # that slips off the spread fingers every time)
-        first = ("inside", "rim") if attempt == 0 else ("rim",)
-        groups = sorted(groups, key=lambda g: first.index(g[0].kind) if g[0].kind in first else len(first))
+    if attempt % 2 == 0 and any(not g[0].path_clear for g in groups):
+        groups = [g for g in groups if g[0].kind == "rim"] + [g for g in groups if g[0].kind != "rim"]
     if not groups:
         raise GraspError(f"no object in the box's depth points ({'; '.join(errors)})")
     return groups

@@ -18,11 +18,7 @@ the size-1 wrists.
 The gripper is a simplified Robotiq 2F-140: two parallel prismatic jaws
 (each 0..70 mm, 140 mm stroke) instead of the real four-bar linkage, so the
 fingertips stay at a constant height and move straight.  Each jaw carries a
-rubber pad on its gripping face and a 1 mm rubber strip on its back, over
-the same length: the back's rubber holds a bowl from inside, the fingers spread
-against its wall (the stock fingertips are rubber on the inner face only, so
-this is a fingertip change).  The wrist camera is a RealSense D435i-like
-RGB-D mount.
+rubber pad.  The wrist camera is a RealSense D435i-like RGB-D mount.
 """
 
 from __future__ import annotations
@@ -163,10 +159,8 @@ def urdf(limits) -> str:
     pad_len = 0.05
     for side, sign in (("left", 1.0), ("right", -1.0)):
         # finger frame at the pad's gripping face; q = 0: faces meet on the tool axis
-        # the finger's body from 4 mm behind the pad's face to 18 mm, a 1 mm rubber strip on its back
         finger_half = (0.011, 0.007, finger_len / 2)
         pad_half = (0.011, 0.002, pad_len / 2)
-        back_half = (0.011, 0.0005, pad_len / 2)
         link = f'  <link name="{side}_finger">\n'
         link += _inertial(FINGER_MASS, (0, sign * 0.009, finger_top + finger_len / 2), _box_inertia(FINGER_MASS, finger_half))
         link += _shape("box", finger_half, (0, sign * (0.004 + finger_half[1]), finger_top + finger_len / 2), (0, 0, 0), "gripper_black")
@@ -175,14 +169,9 @@ def urdf(limits) -> str:
         pad += _inertial(0.005, (0, sign * pad_half[1], TCP_Z), _box_inertia(0.005, pad_half))
         pad += _shape("box", pad_half, (0, sign * pad_half[1], TCP_Z), (0, 0, 0), "pad_rubber")
         out.append(pad + "  </link>\n")
-        back = f'  <link name="{side}_back_pad">\n'
-        back += _inertial(0.002, (0, sign * (0.018 + back_half[1]), TCP_Z), _box_inertia(0.002, back_half))
-        back += _shape("box", back_half, (0, sign * (0.018 + back_half[1]), TCP_Z), (0, 0, 0), "pad_rubber")
-        out.append(back + "  </link>\n")
         out.append(_joint(f"{side}_finger_joint", "prismatic", "gripper_base", f"{side}_finger", (0, 0, 0), (0, 0, 0),
                           (0, sign, 0), (0.0, FINGER_STROKE, 100.0, 0.15)))
         out.append(_joint(f"{side}_pad_joint", "fixed", f"{side}_finger", f"{side}_pad", (0, 0, 0), (0, 0, 0)))
-        out.append(_joint(f"{side}_back_pad_joint", "fixed", f"{side}_finger", f"{side}_back_pad", (0, 0, 0), (0, 0, 0)))
     out.append('  <link name="tcp"/>\n')
     out.append(_joint("tcp_joint", "fixed", "gripper_base", "tcp", (0, 0, TCP_Z), (0, 0, 0)))
 
@@ -207,8 +196,7 @@ def srdf() -> str:
     pairs = [(chain[k], chain[k + 1], "Adjacent") for k in range(len(chain) - 1)]
     pairs += [("base_link", "upper_arm_link", "Never"), ("wrist_1_link", "wrist_3_link", "Never"),
               ("wrist_2_link", "wrist_3_link", "Adjacent"), ("wrist_1_link", "wrist_2_link", "Adjacent")]
-    gripper = ["wrist_3_link", "gripper_base", "left_finger", "right_finger", "left_pad", "right_pad", "left_back_pad",
-               "right_back_pad", "camera_link"]
+    gripper = ["wrist_3_link", "gripper_base", "left_finger", "right_finger", "left_pad", "right_pad", "camera_link"]
     for i in range(len(gripper)):
         for j in range(i + 1, len(gripper)):
             pairs.append((gripper[i], gripper[j], "Adjacent"))

@@ -112,11 +112,6 @@
     <visual><origin xyz="0 0.002 0.18" rpy="0 0 0"/><geometry><box size="0.022 0.004 0.05"/></geometry><material name="pad_rubber"/></visual>
     <collision><origin xyz="0 0.002 0.18" rpy="0 0 0"/><geometry><box size="0.022 0.004 0.05"/></geometry></collision>
   </link>
-  <link name="left_back_pad">
-    <inertial><origin xyz="0 0.0185 0.18" rpy="0 0 0"/><mass value="0.002"/><inertia ixx="4.16833e-07" ixy="0" ixz="0" iyy="4.97333e-07" iyz="0" izz="8.08333e-08"/></inertial>
-    <visual><origin xyz="0 0.0185 0.18" rpy="0 0 0"/><geometry><box size="0.022 0.001 0.05"/></geometry><material name="pad_rubber"/></visual>
-    <collision><origin xyz="0 0.0185 0.18" rpy="0 0 0"/><geometry><box size="0.022 0.001 0.05"/></geometry></collision>
-  </link>
   <joint name="left_finger_joint" type="prismatic">
     <parent link="gripper_base"/><child link="left_finger"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
@@ -125,10 +120,6 @@
   </joint>
   <joint name="left_pad_joint" type="fixed">
     <parent link="left_finger"/><child link="left_pad"/>
-    <origin xyz="0 0 0" rpy="0 0 0"/>
-  </joint>
-  <joint name="left_back_pad_joint" type="fixed">
-    <parent link="left_finger"/><child link="left_back_pad"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
   </joint>
   <link name="right_finger">
@@ -141,11 +132,6 @@
     <visual><origin xyz="0 -0.002 0.18" rpy="0 0 0"/><geometry><box size="0.022 0.004 0.05"/></geometry><material name="pad_rubber"/></visual>
     <collision><origin xyz="0 -0.002 0.18" rpy="0 0 0"/><geometry><box size="0.022 0.004 0.05"/></geometry></collision>
   </link>
-  <link name="right_back_pad">
-    <inertial><origin xyz="0 -0.0185 0.18" rpy="0 0 0"/><mass value="0.002"/><inertia ixx="4.16833e-07" ixy="0" ixz="0" iyy="4.97333e-07" iyz="0" izz="8.08333e-08"/></inertial>
-    <visual><origin xyz="0 -0.0185 0.18" rpy="0 0 0"/><geometry><box size="0.022 0.001 0.05"/></geometry><material name="pad_rubber"/></visual>
-    <collision><origin xyz="0 -0.0185 0.18" rpy="0 0 0"/><geometry><box size="0.022 0.001 0.05"/></geometry></collision>
-  </link>
   <joint name="right_finger_joint" type="prismatic">
     <parent link="gripper_base"/><child link="right_finger"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
@@ -154,10 +140,6 @@
   </joint>
   <joint name="right_pad_joint" type="fixed">
     <parent link="right_finger"/><child link="right_pad"/>
-    <origin xyz="0 0 0" rpy="0 0 0"/>
-  </joint>
-  <joint name="right_back_pad_joint" type="fixed">
-    <parent link="right_finger"/><child link="right_back_pad"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
   </joint>
   <link name="tcp"/>
