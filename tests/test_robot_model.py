@@ -102,7 +102,12 @@ def test_agent_in_the_dining_table_env_has_rest_pose_and_wrist_camera(env):
     assert agent.control_mode == "pd_joint_pos_vel" and agent.action_space.shape == (13,)
     agent.rest()
     assert np.allclose(agent.arm_qpos(), ua.REST_QPOS[:6], atol=1e-4)
-    assert agent.gripper_opening() == pytest.approx(0.140, abs=1e-4)
+    assert agent.gripper_opening() == pytest.approx(0.0, abs=1e-4)  # the jaws closed, as in every first look
+    # and it stays there while a scene settles: the joints' drives hold the rest pose (they pulled
+    # the arm to all-zero joints, stretched out over the table, while only the controllers knew it)
+    env.step_physics(int(env.sim_freq))  # one simulated second
+    assert np.allclose(agent.arm_qpos(), ua.REST_QPOS[:6], atol=2e-3)
+    assert agent.gripper_opening() == pytest.approx(0.0, abs=1e-3)
     camera = env._sensors["wrist_camera"]
     assert np.allclose(camera.camera.get_intrinsic_matrix()[0].numpy(), wrist_view.CAMERA_INTRINSICS)
     eye = agent.robot.links_map[ua.CAMERA_LINK].pose.p[0].numpy()

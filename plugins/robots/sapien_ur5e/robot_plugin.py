@@ -30,6 +30,7 @@ grasped box and grasp point, the ground-truth SRT and the result under ``<report
 
 from __future__ import annotations
 
+import gc
 import time
 from pathlib import Path
 from typing import Any
@@ -108,6 +109,9 @@ class SapienUR5eRobot(RobotPlugin):
         from .camera import WristCamera
         from .robot_world import make_env
 
+        # what the imports made lives as long as the process: out of the collector's scans, which
+        # ManiSkill runs at every scene rebuild (0.13 s each over torch's objects otherwise)
+        gc.freeze()
         self._env = make_env(num_objects=self.scene_options.object_range,
                              clutter_probability=self.scene_options.clutter_probability, settle_time=self.settle_time)
         self._arm = Arm(self._env)

@@ -14,6 +14,8 @@ whether the jaws closed on something.
 
 from __future__ import annotations
 
+from .world import lean_imports  # noqa: F401  (first: ManiSkill loads without its task zoo)
+
 import gymnasium as gym
 import sapien
 import sapien.physx as physx

@@ -25,6 +25,8 @@ metres per side from the tool axis (0.07 = fully open, below 0 squeezes).
 
 from __future__ import annotations
 
+from .world import lean_imports  # noqa: F401  (first: ManiSkill loads without its task zoo)
+
 import math
 from copy import deepcopy
 from pathlib import Path
@@ -86,7 +88,8 @@ GRIPPER_SPEED = 0.15  # m/s per jaw (2F-140: 30-250 mm/s closing speed)
 GRIPPER_FORCE = 60.0  # N per jaw (2F-140: 10-125 N grip force)
 
 # the rest keyframe: the observation pose, the wrist camera at world.wrist_view.REST_CAMERA_EYE
-REST_QPOS = np.array([2.650, -2.054, 1.599, -1.457, -1.393, 1.110, 0.07, 0.07])
+# with the jaws closed: the fingers show at the image's bottom as in every first look measured
+REST_QPOS = np.array([2.650, -2.054, 1.599, -1.457, -1.393, 1.110, 0.0, 0.0])
 
 
 @register_agent()
@@ -192,6 +195,11 @@ class UR5e2F140(BaseAgent):
         """Put the arm at the rest keyframe (the observation pose), at rest, targets included."""
         self.reset(torch.as_tensor(REST_QPOS, dtype=torch.float32))
         self.controller.reset()
+        # the controllers' reset sets their targets, not the joints' drives: without this the
+        # drives pulled the arm towards all-zero joints (stretched out, above the table) while
+        # the scene settled, and the first look began by bringing it back
+        for controller in self.controller.controllers.values():
+            controller.set_drive_targets(controller._target_qpos)
 
 
 def _numpy(x) -> np.ndarray:

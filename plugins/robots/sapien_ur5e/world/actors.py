@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from . import lean_imports  # noqa: F401  (first: ManiSkill loads without its task zoo)
+
 import numpy as np
 import sapien
 import sapien.physx as physx

@@ -33,6 +33,8 @@ grasp and task checks build on.
 
 from __future__ import annotations
 
+from . import lean_imports  # noqa: F401  (first: ManiSkill loads without its task zoo)
+
 from typing import Any
 
 import numpy as np

@@ -18,6 +18,8 @@ occlusion and leaving the frame.
 
 from __future__ import annotations
 
+from . import lean_imports  # noqa: F401  (first: ManiSkill loads without its task zoo)
+
 from dataclasses import dataclass
 
 import cv2
