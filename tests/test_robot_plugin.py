@@ -124,35 +124,87 @@ def test_a_retry_of_the_same_object_varies_the_grasp():
 
 
 def test_failed_grasps_of_an_object_are_counted_until_it_is_taken():
-    from plugins.robots.sapien_ur5e.retries import FailedGrasps
+    from plugins.robots.sapien_ur5e.retries import FailedGrasps, Footprint
 
     failed = FailedGrasps()
-    apple = GraspAction(object=3, category="apple", bbox=(100, 100, 140, 140), destination="target")
-    moved_a_little = GraspAction(object=5, category="apple", bbox=(104, 98, 146, 139), destination="target")
-    other = GraspAction(object=4, category="apple", bbox=(300, 100, 340, 140), destination="target")
-    assert failed.attempts(apple) == 0
-    failed.remember(apple, False)
-    failed.remember(moved_a_little, False)
-    assert failed.attempts(apple) == 2 and failed.attempts(other) == 0
-    failed.remember(moved_a_little, True)
-    assert failed.attempts(apple) == 0
-
+    apple = Footprint(0.10, 0.10, 0.18, 0.18)
+    moved_a_little = Footprint(0.11, 0.095, 0.19, 0.178)
+    other = Footprint(0.30, 0.10, 0.38, 0.18)
+    assert failed.attempts("apple", apple) == 0
+    failed.remember("apple", apple, False)
+    failed.remember("apple", moved_a_little, False)
+    assert failed.attempts("apple", apple) == 2 and failed.attempts("apple", other) == 0
+    assert failed.attempts("orange", apple) == 0
+    failed.remember("apple", moved_a_little, True)
+    assert failed.attempts("apple", apple) == 0
 
 
 def test_a_failed_sliver_is_not_the_plate_over_it_and_taking_the_plate_forgives_it():
-    from plugins.robots.sapien_ur5e.retries import FailedGrasps
+    from plugins.robots.sapien_ur5e.retries import FailedGrasps, Footprint
 
     failed = FailedGrasps()
-    # the lower strip of a plate's box (another plate under it, or a second partial detection)
-    sliver = GraspAction(object=1, category="plate", bbox=(201, 181, 390, 250), destination="target")
-    plate = GraspAction(object=0, category="plate", bbox=(188, 75, 401, 250), destination="target")
-    elsewhere = GraspAction(object=2, category="plate", bbox=(500, 300, 600, 330), destination="target")
+    # the lower strip of a plate's footprint (another plate under it, or a second partial detection)
+    sliver = Footprint(0.00, 0.00, 0.26, 0.09)
+    plate = Footprint(-0.01, -0.14, 0.27, 0.09)
+    elsewhere = Footprint(0.40, 0.30, 0.53, 0.34)
     for _ in range(3):
-        failed.remember(sliver, False)
-    failed.remember(elsewhere, False)
-    assert failed.attempts(sliver) == 3 and failed.attempts(plate) == 0
-    failed.remember(plate, True)  # the sliver's centre lay inside the plate's box
-    assert failed.attempts(sliver) == 0 and failed.attempts(elsewhere) == 1
+        failed.remember("plate", sliver, False)
+    failed.remember("plate", elsewhere, False)
+    assert failed.attempts("plate", sliver) == 3 and failed.attempts("plate", plate) == 0
+    failed.remember("plate", plate, True)  # the sliver's centre lay within the plate's footprint
+    assert failed.attempts("plate", sliver) == 0 and failed.attempts("plate", elsewhere) == 1
+
+
+def _look_at_a_block(eye, block=(0.05, 0.10, 0.15, 0.20), height=0.06, size=(320, 240), f=260.0):
+    """A depth frame from a camera at ``eye`` looking straight down at a block standing on the
+    table (table top z = 0; world x to the image's right, y up it), and the block's image box
+    (None for ``block=None``: the bare table)."""
+    from types import SimpleNamespace
+
+    w, h = size
+    k = np.array([[f, 0, w / 2], [0, f, h / 2], [0, 0, 1.0]])
+    pose = np.eye(4)
+    pose[:3, :3] = np.diag([1.0, -1.0, -1.0])  # OpenCV axes: z (the view) straight down
+    pose[:3, 3] = eye
+    us, vs = np.meshgrid(np.arange(w) + 0.5, np.arange(h) + 0.5)
+    rays = np.stack([(us - k[0, 2]) / f, (vs - k[1, 2]) / f, np.ones_like(us)], axis=-1) @ pose[:3, :3].T
+    depth_m = np.full((h, w), eye[2])  # depth along the optical axis: the table's is the camera's height
+    bbox = None
+    if block is not None:
+        xy_top = eye[:2] + rays[..., :2] * ((height - eye[2]) / rays[..., 2])[..., None]
+        on_top = ((xy_top[..., 0] >= block[0]) & (xy_top[..., 0] <= block[2])
+                  & (xy_top[..., 1] >= block[1]) & (xy_top[..., 1] <= block[3]))
+        depth_m[on_top] = eye[2] - height
+        vs_on, us_on = np.nonzero(on_top)
+        bbox = (float(us_on.min()), float(vs_on.min()), float(us_on.max() + 1), float(vs_on.max() + 1))
+    frame = SimpleNamespace(depth=np.round(depth_m * 1000).astype(np.uint16), intrinsics=k, camera_pose=pose)
+    return frame, bbox
+
+
+def test_an_object_seen_from_the_usual_and_the_wide_look_is_one_object_for_its_retries():
+    # every second look is the wider one: the same bowl's image box moves by more than its size
+    # between the two poses, and the retries counted its failed grasps as two objects' (paper-like
+    # scene 41 grasped one nest 14 times, never reaching the six tries that give up on it)
+    from plugins.robots.sapien_ur5e.retries import FailedGrasps, footprint
+
+    usual, usual_box = _look_at_a_block(np.array([0.10, 0.15, 0.45]))
+    wide, wide_box = _look_at_a_block(np.array([-0.05, 0.02, 0.60]))
+    diagonal = np.hypot(usual_box[2] - usual_box[0], usual_box[3] - usual_box[1])
+    moved = np.hypot((usual_box[0] + usual_box[2] - wide_box[0] - wide_box[2]) / 2,
+                     (usual_box[1] + usual_box[3] - wide_box[1] - wide_box[3]) / 2)
+    assert moved > 0.5 * diagonal  # as image boxes, two objects
+    for frame, box in ((usual, usual_box), (wide, wide_box)):
+        where = footprint(frame, box)
+        assert np.allclose([where.x1, where.y1, where.x2, where.y2], [0.05, 0.10, 0.15, 0.20], atol=0.01)
+    failed = FailedGrasps()
+    failed.remember("bowl", footprint(usual, usual_box), False)
+    failed.remember("bowl", footprint(wide, wide_box), False)
+    assert failed.attempts("bowl", footprint(usual, usual_box)) == 2
+    # a box with no depth points above the table (a phantom) lies where its rays meet the table
+    empty, _ = _look_at_a_block(np.array([0.10, 0.15, 0.45]), block=None)
+    phantom = footprint(empty, usual_box)
+    assert phantom.x1 < 0.10 < phantom.x2 and phantom.y1 < 0.15 < phantom.y2
+
 
 def test_a_far_grasp_leans_away_from_the_robot_without_going_deeper():
     from plugins.robots.sapien_ur5e.retries import tilted

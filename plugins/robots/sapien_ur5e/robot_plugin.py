@@ -44,7 +44,7 @@ from . import CAPABILITIES_FILE
 from .grasp.candidate import GraspError, GraspView
 from .grasp.strategies import GRASP_TABLES, grasp_groups
 from .outcome import ONLY_LOAD_LIFTED, object_stayed
-from .retries import MAX_TRIES_PER_OBJECT, FailedGrasps, varied
+from .retries import MAX_TRIES_PER_OBJECT, FailedGrasps, footprint, varied
 from .scene_options import SceneOptions
 from .step_report import write_robot_step
 from .world.tableware import CUTLERY
@@ -224,7 +224,7 @@ class SapienUR5eRobot(RobotPlugin):
                                          failure_reason=f"internal error: {type(exc).__name__}: {exc}"), {}
         detail["wall_s"] = round(time.perf_counter() - started_wall, 3)
         if self._env is not None and "tried" in detail:  # this object was tried: its retry varies the pose
-            self._failed.remember(action, result.success)
+            self._failed.remember(action.category, detail.pop("footprint"), result.success)
         if self.report_dir is not None and self._env is not None:
             self._step += 1
             write_robot_step(self.report_dir, self._step, frame, truth, action, result, detail, seed=self._seed)
@@ -252,11 +252,14 @@ class SapienUR5eRobot(RobotPlugin):
         x1, y1, x2, y2 = action.bbox
         if x2 <= 0 or y2 <= 0 or x1 >= w or y1 >= h or x2 - x1 < 2 or y2 - y1 < 2:
             return self._fail(started, f"box {list(action.bbox)} lies outside the {w}x{h} image or is empty", detail)
-        attempt = self._failed.attempts(action)
+        where = footprint(observation, action.bbox)
+        attempt = self._failed.attempts(action.category, where)
         if attempt >= MAX_TRIES_PER_OBJECT:  # varied poses did not help: say so, do not spend the budget
             return self._fail(started, f"cannot take object {action.object} ({action.category}): {attempt} tries "
                                        "of it failed; giving up on it", detail, gave_up=True)
         detail["tried"] = True
+        detail["footprint"] = where
+        detail["footprint_m"] = [round(v, 3) for v in (where.x1, where.y1, where.x2, where.y2)]
         arm = self._arm
         view = GraspView.of(observation, action.category, action.bbox, robot_xy=arm.base_xy(), carries=bool(action.carries))
         try:
