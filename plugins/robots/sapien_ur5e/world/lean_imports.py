@@ -11,10 +11,11 @@ Part of the robot's start-up time is imports nothing here uses:
 
 :func:`prepare` registers an empty ``mani_skill.envs`` package (its submodules still import
 from its directory) and a stand-in ``matplotlib.pyplot`` that imports the real one at its first
-use (as when a report draws a plot).  It must run
-before the first ManiSkill import and does nothing where ManiSkill is already imported.  The
-price: ManiSkill's own tasks are not registered in this process (``gym.make("PickCube-v1")``
-would not find them); every env this project makes registers itself.
+use (as when a report draws a plot).  It runs when this module is first imported, which the
+modules that import ManiSkill do first, and does nothing where ManiSkill is already imported or
+``TABLETOP_FULL_MANISKILL`` is set.  The price: ManiSkill's own tasks are not registered in
+this process (``gym.make("PickCube-v1")`` would not find them); every env this project makes
+registers itself.
 """
 
 from __future__ import annotations
