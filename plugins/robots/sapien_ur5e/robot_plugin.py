@@ -110,7 +110,7 @@ class SapienUR5eRobot(RobotPlugin):
         from .robot_world import make_env
 
         # what the imports made lives as long as the process: out of the collector's scans, which
-        # ManiSkill runs at every scene rebuild (0.13 s each over torch's objects otherwise)
+        # ManiSkill runs at every scene rebuild
         gc.freeze()
         self._env = make_env(num_objects=self.scene_options.object_range,
                              clutter_probability=self.scene_options.clutter_probability, settle_time=self.settle_time)

@@ -88,7 +88,7 @@ GRIPPER_SPEED = 0.15  # m/s per jaw (2F-140: 30-250 mm/s closing speed)
 GRIPPER_FORCE = 60.0  # N per jaw (2F-140: 10-125 N grip force)
 
 # the rest keyframe: the observation pose, the wrist camera at world.wrist_view.REST_CAMERA_EYE
-# with the jaws closed: the fingers show at the image's bottom as in every first look measured
+# with the jaws closed: the first look sees the closed fingers at the image's bottom
 REST_QPOS = np.array([2.650, -2.054, 1.599, -1.457, -1.393, 1.110, 0.0, 0.0])
 
 

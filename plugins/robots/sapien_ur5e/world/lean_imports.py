@@ -3,7 +3,7 @@
 Part of the robot's start-up time is imports nothing here uses:
 
 - ``import mani_skill`` ends in ``from .envs import *``, which imports every task and scene
-  builder ManiSkill ships (57 tasks, about 170 modules).  This plugin subclasses ``BaseEnv`` and
+  builder ManiSkill ships.  This plugin subclasses ``BaseEnv`` and
   uses ManiSkill's agents, controllers, sensors and building utilities, all submodules that
   import without the ``mani_skill.envs`` package's own ``__init__``.
 - urchin's URDF loader (inside SAPIEN) and pytorch_kinematics (inside ManiSkill's controllers)
