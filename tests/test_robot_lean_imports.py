@@ -13,7 +13,8 @@ pytest.importorskip("mani_skill")
 REPO = Path(__file__).resolve().parent.parent
 
 PROBE = """
-import json, sys
+import importlib, json, sys
+importlib.import_module(sys.argv[1])  # what the robot's start imports first
 import plugins.robots.sapien_ur5e.robot_world as robot_world
 pyplot = sys.modules.get("matplotlib.pyplot")
 deferred = pyplot is not None and "figure" not in vars(pyplot)
@@ -30,15 +31,17 @@ print(json.dumps({
 """
 
 
-def _probe(extra_env: dict) -> dict:
+def _probe(extra_env: dict, first: str = "plugins.robots.sapien_ur5e.robot_world") -> dict:
     env = {**os.environ, **extra_env}
-    out = subprocess.run([sys.executable, "-c", PROBE], cwd=REPO, env=env, capture_output=True, text=True, timeout=300)
+    out = subprocess.run([sys.executable, "-c", PROBE, first], cwd=REPO, env=env, capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr[-2000:]
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-def test_the_robots_world_builds_without_maniskills_tasks_and_pyplot_loads_when_used():
-    lean = _probe({})
+@pytest.mark.parametrize("first", ["plugins.robots.sapien_ur5e.robot_world", "plugins.robots.sapien_ur5e.arm"])
+def test_the_robots_world_builds_without_maniskills_tasks_and_pyplot_loads_when_used(first):
+    # the arm's module comes first in the robot's start (its motion planner imports mplib and toppra)
+    lean = _probe({}, first)
     assert lean["tasks"] == []  # none of the 57 tasks ManiSkill ships
     assert lean["pyplot_deferred"]  # imported by urchin and pytorch_kinematics, not yet loaded
     assert lean["objects"] == 1 and lean["figure"] == "Figure"  # the world works; pyplot draws when asked

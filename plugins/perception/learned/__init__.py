@@ -13,4 +13,7 @@ The shared parts of the ``vmrn``, ``ggnn_vmrn`` and ``hsrn`` perception plugins:
 * :mod:`.model`: the detector and one head, image -> SceneGraph (everything that needs torch).
 * :mod:`.readout`: the SRT from pair probabilities, the 3-to-5 class map, the robot-pixel filter.
 * :mod:`.plugin`: the three perception plugins, reading the shipped weights in ``weights/``.
+* :mod:`.lean_imports`: torchvision without torch's compiler stack (imported first, here).
 """
+
+from . import lean_imports  # noqa: F401  (first: before anything imports torchvision)

@@ -33,6 +33,8 @@ import time
 from dataclasses import dataclass, field
 from typing import Sequence
 
+from .world import lean_imports  # noqa: F401  (first: toppra, under mplib, imports pyplot)
+
 import mplib
 import numpy as np
 import toppra as ta

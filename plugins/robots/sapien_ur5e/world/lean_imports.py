@@ -10,8 +10,8 @@ Part of the robot's start-up time is imports nothing here uses:
   import ``matplotlib.pyplot`` at import time and never draw on the robot's path.
 
 :func:`prepare` registers an empty ``mani_skill.envs`` package (its submodules still import
-from its directory) and a stand-in ``matplotlib.pyplot`` that imports the real one at its first
-use (as when a report draws a plot).  It runs when this module is first imported, which the
+from its directory) and a stand-in ``matplotlib.pyplot`` (:func:`executive.deferred_imports.defer`) that imports the
+real one at its first use (as when a report draws a plot).  It runs when this module is first imported, which the
 modules that import ManiSkill do first, and does nothing where ManiSkill is already imported or
 ``TABLETOP_FULL_MANISKILL`` is set.  The price: ManiSkill's own tasks are not registered in
 this process (``gym.make("PickCube-v1")`` would not find them); every env this project makes
@@ -24,6 +24,8 @@ import importlib.util
 import os
 import sys
 import types
+
+from executive.deferred_imports import defer
 
 __all__ = ["prepare"]
 
@@ -40,38 +42,7 @@ def prepare() -> None:
     envs.__path__ = [envs_dir]
     envs.__package__ = "mani_skill.envs"
     sys.modules["mani_skill.envs"] = envs
-    _defer("matplotlib.pyplot")
-
-
-class _Deferred(types.ModuleType):
-    """Stands in for a module until an attribute it does not have is asked for, then imports
-    the real module and takes on its namespace.  Unlike :class:`importlib.util.LazyLoader` it
-    answers ``__spec__`` and ``__file__`` itself: the import statement (``_initializing``) and
-    ``inspect.getmodule`` ask every module for those and would load it at once."""
-
-    def __getattr__(self, attr: str):
-        name = self.__name__
-        if sys.modules.get(name) is self:
-            del sys.modules[name]
-            real = importlib.import_module(name)
-            self.__dict__.update(real.__dict__)
-        return getattr(sys.modules[name], attr)
-
-
-def _defer(name: str) -> None:
-    """Make ``name`` a stand-in that imports the real module at its first use."""
-    if name in sys.modules:
-        return
-    spec = importlib.util.find_spec(name)
-    if spec is None:
-        return
-    module = _Deferred(name)
-    module.__spec__, module.__file__, module.__loader__ = spec, spec.origin, spec.loader
-    parent, _, child = name.rpartition(".")
-    module.__package__ = parent
-    sys.modules[name] = module
-    if parent:
-        setattr(sys.modules[parent], child, module)
+    defer("matplotlib.pyplot")
 
 
 prepare()  # on import: the modules that import ManiSkill import this module first
