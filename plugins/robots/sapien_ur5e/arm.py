@@ -17,7 +17,7 @@ from .retries import APPROACH_TILTS, tilted
 from .robot_world import AREAS
 from .rotations import matrix_to_quat, quat_to_matrix, yaw_matrix
 from .tracking import actuate_gripper, execute_trajectory, hold
-from .ur5e_agent import REST_QPOS
+from .ur5e_agent import GRIPPER_FORCE, REST_QPOS
 
 __all__ = ["Arm", "PREGRASP_DISTANCE"]
 
@@ -194,6 +194,8 @@ class Arm:
         except PlanningError as exc:
             detail["planning_error"] = str(exc)
             held = None
+        finally:
+            self.env.agent.set_grip_force(GRIPPER_FORCE)
         return held
 
     def grasp_and_lift(self, candidate, q_pre, detail: dict, cutlery: bool = False) -> bool:
@@ -205,6 +207,9 @@ class Arm:
         else:
             self._run(self.planner.plan_to_qpos(agent.arm_qpos(), q_pre))
         self._run(self._line(agent.arm_qpos(), candidate.pose()))
+        if candidate.grip_force is not None:
+            agent.set_grip_force(candidate.grip_force)
+            detail["grip_force"] = candidate.grip_force
         self._jaws(close_target(candidate, cutlery))
         closed = agent.gripper_opening()
         detail["closed_opening"] = round(closed, 4)

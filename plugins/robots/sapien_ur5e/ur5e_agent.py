@@ -180,6 +180,13 @@ class UR5e2F140(BaseAgent):
         controller = self.controller.controllers["gripper"]
         return float(_numpy(controller._target_qpos).reshape(-1)[0])
 
+    def set_grip_force(self, newtons: float = GRIPPER_FORCE) -> None:
+        """The jaws' force limit from now on, newtons per jaw (the 2F-140's per-command force)."""
+        controller = self.controller.controllers["gripper"]
+        config = controller.config
+        for joint in controller.joints:
+            joint.set_drive_properties(config.stiffness, config.damping, force_limit=float(newtons), mode=config.drive_mode)
+
     def is_grasping(self, object=None, min_force: float = 0.5) -> torch.Tensor:
         """Both pads (or fingers) press on ``object`` with at least ``min_force`` newtons."""
         if object is None:

@@ -68,6 +68,10 @@ class GraspCandidate:
     # False: the fingers would run into something on their way in (the outer bowl around a
     # nested one), and a rim pinch from above goes first
     path_clear: bool = True
+    # newtons per jaw for this grasp (the 2F-140 takes a force with every command; None: the
+    # gripper's default, ur5e_agent.GRIPPER_FORCE): a pinch on a sloped or oblique edge is pushed
+    # out of the jaws by a squeeze much above what holds it
+    grip_force: float | None = None
 
     def quaternion(self) -> np.ndarray:
         return matrix_to_quat(self.rotation)

@@ -37,6 +37,10 @@ RIM_CLEARANCE_CUT_OFF = -0.001
 # the rim's normal at the contacts turns at most this far from the jaw axis: pressed more
 # obliquely (a rim much wider than the stroke) the rim slides out between the pads
 MAX_CONTACT_ANGLE = math.radians(40.0)
+# the pads meet the rim obliquely, on their inner edges: each newton of squeeze also pushes the
+# saucer out of the jaws, and at the gripper's default force the saucer turns about the two
+# contacts and slides out during the carry; this much holds it level through the carry
+CHORD_GRIP_FORCE = 30.0
 
 
 def saucer_chord(view: GraspView) -> list[GraspCandidate]:
@@ -67,4 +71,5 @@ def saucer_chord(view: GraspView) -> list[GraspCandidate]:
     point = centre + radial * (inner_corner + PAD_HALF_WIDTH)
     z = view.table_z + TABLE_CLEARANCE + PAD_HALF_LENGTH
     rotation = frame(np.array([0.0, 0.0, -1.0]), np.array([-radial[1], radial[0], 0.0]))
-    return measured_candidates(np.array([point[0], point[1], z]), rotation, MAX_STROKE, "chord", measure)
+    return measured_candidates(np.array([point[0], point[1], z]), rotation, MAX_STROKE, "chord", measure,
+                               grip_force=CHORD_GRIP_FORCE)

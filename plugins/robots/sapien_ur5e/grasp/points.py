@@ -194,7 +194,7 @@ def measured_object(view: GraspView, ellipse: bool = False) -> tuple[ObjectMeasu
 
 def measured_candidates(position, rotation, opening: float, kind: str, measure: ObjectMeasure,
                         object_width: float | None = None, path_clear: bool = True,
-                        squeeze_width: float | None = None) -> list[GraspCandidate]:
+                        squeeze_width: float | None = None, grip_force: float | None = None) -> list[GraspCandidate]:
     """A grasp on a measured object and the same grasp with the jaws swapped.
 
     The rotation is re-orthonormalised through its unit quaternion first.
@@ -203,7 +203,7 @@ def measured_candidates(position, rotation, opening: float, kind: str, measure: 
     flipped = rotation @ np.diag([-1.0, -1.0, 1.0])
     return [GraspCandidate(np.asarray(position, float), r, rotation[:, 2], float(opening), kind, float(measure.centre[2]),
                            float(measure.top), object_width=object_width, path_clear=path_clear,
-                           squeeze_width=squeeze_width)
+                           squeeze_width=squeeze_width, grip_force=grip_force)
             for r in (rotation, flipped)]
 
 

@@ -30,6 +30,9 @@ RIM_OPENING_DEFAULT = 0.06
 RIM_TOP_FINGERTIPS = 0.005
 STACKED_FLOOR = 0.011  # a plate floor this high above the table lies on another plate
 RIM_TOP_LAYER = 0.004  # points this far under the top belong to the top plate's rim
+# the top-rim pinch holds the top plate's sloped wall near its edge: a squeeze at the gripper's
+# default force pushes the wall down and out between the pads during the lift
+TOP_RIM_GRIP_FORCE = 35.0
 # a round rim's ring is the points this far under its top, and its radius lies in this range
 # (a cup's to a large bowl's)
 RIM_RING_DEPTH = 0.006
@@ -63,7 +66,8 @@ def plate_rim(view: GraspView) -> list[GraspCandidate]:
     # a plate on another keeps the narrow opening: the wide one lands its inner pad on the plate
     # above the rim it pinches
     opening = RIM_OPENING_DEFAULT if on_plate else RIM_OPENING.get(view.category, RIM_OPENING_DEFAULT)
-    return measured_candidates(position, rotation, min(MAX_STROKE, opening), "rim", measure)
+    return measured_candidates(position, rotation, min(MAX_STROKE, opening), "rim", measure,
+                               grip_force=TOP_RIM_GRIP_FORCE if top_only else None)
 
 
 def rim_pinch(view: GraspView) -> list[GraspCandidate]:
