@@ -320,6 +320,10 @@ def plate_with_floor(centre=(0.05, 0.0), lift=0.0, step=0.002) -> np.ndarray:
     return np.concatenate([plate_points(centre, lift), floor])
 
 
+def _default_grip_force() -> float:
+    return pytest.importorskip("plugins.robots.sapien_ur5e.ur5e_agent").GRIPPER_FORCE
+
+
 def test_top_plate_of_a_stack_is_pinched_above_the_plate_under_it_when_nothing_is_carried():
     pose = camera_pose()
     stack = np.concatenate([plate_with_floor(), plate_with_floor(lift=0.012)])
@@ -331,6 +335,8 @@ def test_top_plate_of_a_stack_is_pinched_above_the_plate_under_it_when_nothing_i
     assert carried.position[2] == pytest.approx(0.031, abs=0.002)  # the bottom rim: the stack comes along
     # fingertips above the lower plate's rim (12 mm under the top), below the top plate's
     assert top - 0.012 < alone.position[2] - 0.025 < top
+    # the top plate's sloped wall alone is pinched lightly; the stack with the gripper's default
+    assert alone.grip_force is not None and alone.grip_force < _default_grip_force() and carried.grip_force is None
     # a lone plate keeps its low rim grasp whatever the action carries: its floor is a plate's floor
     depth, bbox = render(plate_with_floor(), pose)
     lone = grasp(plate_rim, depth, pose, bbox, "plate", carries=False)
@@ -475,12 +481,18 @@ def test_saucer_is_taken_across_its_far_chord_with_the_pads_outside_the_rim():
     corner = g.position[:2] + 0.07 * np.abs(g.rotation[:2, 1]) - 0.011 * np.array([1.0, 0.0])
     assert np.linalg.norm(corner - centre) > 0.078
     assert g.position[2] == pytest.approx(0.027, abs=0.002)  # fingertips under the rim
+    # the oblique contacts: a light squeeze, the default one pushes the saucer out of the jaws
+    assert g.grip_force is not None and g.grip_force < _default_grip_force()
 
 
-def test_saucer_chord_leaves_a_loaded_saucer_and_a_narrow_rim_to_the_rim_grasps():
+def test_a_loaded_saucer_gets_the_same_chord_and_a_rim_much_wider_than_the_stroke_none():
     pose = camera_pose()
     depth, bbox = render(saucer_points(), pose)
-    assert saucer_chord(GraspView("saucer", bbox, depth, K, pose, carries=True)) == []
+    loaded = saucer_chord(GraspView("saucer", bbox, depth, K, pose, carries=True))
+    alone = saucer_chord(GraspView("saucer", bbox, depth, K, pose, carries=False))
+    # the pads come down outside the rim, clear of a cup standing on it, and the rim pinch
+    # took the cup alone off the saucer
+    assert loaded and np.allclose(loaded[0].position, alone[0].position)
     depth, bbox = render(saucer_points(rim=0.1, base=0.06), pose)
     assert saucer_chord(GraspView("saucer", bbox, depth, K, pose, carries=False)) == []
 

@@ -92,3 +92,30 @@ def test_gripper_closes_on_a_5cm_box_and_holds_it_when_lifted():
         assert seconds < 8.0
     finally:
         env.close()
+
+
+def test_the_grip_force_of_a_grasp_bounds_the_squeeze_on_the_box():
+    env = gym.make(BOX_ENV, sim_backend="cpu", render_backend="cpu", obs_mode="none")
+    try:
+        env.reset(seed=0)
+        base = env.unwrapped
+        agent = base.agent
+        agent.rest()
+        planner = MotionPlanner(base_pose=agent.robot.pose)
+        planner.add_box("table", [0.45, 0.6, 0.02], ([0.0, 0.0, -0.02], [1.0, 0.0, 0.0, 0.0]))
+        execute_trajectory(env, planner.plan_to_pose(agent.arm_qpos(), ([BOX_XY[0], BOX_XY[1], 0.20], TOP_DOWN)), gripper=0.07)
+        execute_trajectory(env, planner.plan_line(agent.arm_qpos(), ([BOX_XY[0], BOX_XY[1], 0.035], TOP_DOWN)))
+
+        def squeeze() -> float:
+            hold(env, 0.3)
+            return float(torch.linalg.norm(base.scene.get_pairwise_contact_forces(agent.left_pad, base.box), dim=-1)[0])
+
+        agent.set_grip_force(25.0)
+        actuate_gripper(env, -0.01)  # past closed: the jaws press with the force limit
+        light = squeeze()
+        agent.set_grip_force()  # the gripper's default
+        firm = squeeze()
+        assert light == pytest.approx(25.0, rel=0.15)
+        assert firm == pytest.approx(ua.GRIPPER_FORCE, rel=0.15)
+    finally:
+        env.close()

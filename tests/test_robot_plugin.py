@@ -783,6 +783,34 @@ def test_a_plate_rim_grasp_brings_its_inner_pad_down_inside_the_foot():
         _fetched(robot, plate)
 
 
+def test_a_saucer_held_by_its_chord_with_a_light_squeeze_arrives_in_the_target_area():
+    # isolated trial 12000: squeezed with the gripper's default 60 N, the oblique contacts turned
+    # the saucer about them while the arm held still after the lift, and it slid out in the carry
+    from plugins.robots.sapien_ur5e.grasp.chord import saucer_chord
+    from plugins.robots.sapien_ur5e.ur5e_agent import GRIPPER_FORCE
+
+    with _isolated("saucer", 12000) as (robot, saucer, view):
+        assert saucer_chord(view)[0].grip_force < GRIPPER_FORCE
+        _fetched(robot, saucer)
+
+
+def test_the_top_plate_of_a_stack_is_taken_alone_with_a_light_squeeze():
+    # the child-alone calibration's trial 50000: at the default 60 N the pinch of the top plate's
+    # sloped wall pushed it out between the pads in the lift
+    from experiments.grasp_calibration import _stack_trial
+    from plugins.robots.sapien_ur5e.robot_plugin import SapienUR5eRobot
+
+    robot = SapienUR5eRobot(objects=2)
+    try:
+        truth, bottom = _stack_trial(robot, "plate", "plate", 50000)
+        [top] = [truth.objects[r.child] for r in truth.relations if r.parent == bottom.id and r.kind == "stable"]
+        result = robot.execute(GraspAction(object=top.id, category="plate", bbox=top.bbox, destination="non_target"))
+        assert result.success, result.failure_reason
+        assert robot.placements == {top.id: "non_target"}  # the plate under it stayed on the table
+    finally:
+        robot.close()
+
+
 @pytest.mark.parametrize("category, trial_seed, place, cut_by", [
     ("orange", 7102, (-0.193, -0.279), "the image's corner"),
     ("apple", 7100, (-0.22, 0.0), "the robot's own fingers"),

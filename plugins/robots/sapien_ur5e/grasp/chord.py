@@ -7,9 +7,8 @@
   so the jaws take the chord nearest the centre that the open pads still pass outside of,
   the jaw axis along the rim's tangent, on the side away from the robot: the saucer then lies
   between the jaws and the robot, and the carry's swing about the base presses it into the
-  jaws instead of out of them.  Not for a saucer with something on it (``view.carries``): the
-  pads sweep over its far part, where a cup or fruit may stand, and the rim pinch takes the load
-  as well.
+  jaws instead of out of them.  A saucer with a cup on it gets the same chord: the pads come
+  down outside the rim, clear of what stands on it, where the rim pinch lifts the cup alone.
 """
 
 from __future__ import annotations
@@ -45,8 +44,6 @@ CHORD_GRIP_FORCE = 30.0
 
 def saucer_chord(view: GraspView) -> list[GraspCandidate]:
     """Close across the far chord that the open pads clear, fingertips under the rim."""
-    if view.carries:
-        return []
     measure, radial = measured_object(view)
     centre, radius = measure.centre[:2], max(measure.length, measure.width) / 2
     partial = cut_off(view)
