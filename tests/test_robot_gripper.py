@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+
 import numpy as np
 import pytest
 
@@ -66,23 +68,35 @@ class BoxLiftEnv(BaseEnv):
         return {}
 
 
-def test_gripper_closes_on_a_5cm_box_and_holds_it_when_lifted():
+ABOVE = ([BOX_XY[0], BOX_XY[1], 0.20], TOP_DOWN)
+AT_THE_BOX = ([BOX_XY[0], BOX_XY[1], 0.035], TOP_DOWN)  # fingertips 1 cm above the table
+
+
+@contextlib.contextmanager
+def _jaws_around_the_box():
+    """(env, planner, simulated seconds so far) with the open jaws lowered around the box."""
     env = gym.make(BOX_ENV, sim_backend="cpu", render_backend="cpu", obs_mode="none")
     try:
         env.reset(seed=0)
-        base = env.unwrapped
-        agent = base.agent
+        agent = env.unwrapped.agent
         agent.rest()
         planner = MotionPlanner(base_pose=agent.robot.pose)
         planner.add_box("table", [0.45, 0.6, 0.02], ([0.0, 0.0, -0.02], [1.0, 0.0, 0.0, 0.0]))
-        above = ([BOX_XY[0], BOX_XY[1], 0.20], TOP_DOWN)
-        grasp = ([BOX_XY[0], BOX_XY[1], 0.035], TOP_DOWN)  # fingertips 1 cm above the table
-        seconds = execute_trajectory(env, planner.plan_to_pose(agent.arm_qpos(), above), gripper=0.07).sim_seconds
-        seconds += execute_trajectory(env, planner.plan_line(agent.arm_qpos(), grasp)).sim_seconds
+        seconds = execute_trajectory(env, planner.plan_to_pose(agent.arm_qpos(), ABOVE), gripper=0.07).sim_seconds
+        seconds += execute_trajectory(env, planner.plan_line(agent.arm_qpos(), AT_THE_BOX)).sim_seconds
+        yield env, planner, seconds
+    finally:
+        env.close()
+
+
+def test_gripper_closes_on_a_5cm_box_and_holds_it_when_lifted():
+    with _jaws_around_the_box() as (env, planner, seconds):
+        base = env.unwrapped
+        agent = base.agent
         seconds += actuate_gripper(env, -0.01).sim_seconds
         assert 0.045 < agent.gripper_opening() < 0.052  # stopped on the box, not through it
         assert bool(agent.is_grasping(base.box)[0])
-        seconds += execute_trajectory(env, planner.plan_line(agent.arm_qpos(), above, check_collisions=False)).sim_seconds
+        seconds += execute_trajectory(env, planner.plan_line(agent.arm_qpos(), ABOVE, check_collisions=False)).sim_seconds
         seconds += hold(env, 1.0)
         box_p = base.box.pose.p[0].numpy()
         tcp_p = agent.tcp_pose.p[0].numpy()
@@ -90,21 +104,12 @@ def test_gripper_closes_on_a_5cm_box_and_holds_it_when_lifted():
         assert np.linalg.norm(box_p - tcp_p) < 0.03
         assert bool(agent.is_grasping(base.box)[0])
         assert seconds < 8.0
-    finally:
-        env.close()
 
 
 def test_the_grip_force_of_a_grasp_bounds_the_squeeze_on_the_box():
-    env = gym.make(BOX_ENV, sim_backend="cpu", render_backend="cpu", obs_mode="none")
-    try:
-        env.reset(seed=0)
+    with _jaws_around_the_box() as (env, _, _):
         base = env.unwrapped
         agent = base.agent
-        agent.rest()
-        planner = MotionPlanner(base_pose=agent.robot.pose)
-        planner.add_box("table", [0.45, 0.6, 0.02], ([0.0, 0.0, -0.02], [1.0, 0.0, 0.0, 0.0]))
-        execute_trajectory(env, planner.plan_to_pose(agent.arm_qpos(), ([BOX_XY[0], BOX_XY[1], 0.20], TOP_DOWN)), gripper=0.07)
-        execute_trajectory(env, planner.plan_line(agent.arm_qpos(), ([BOX_XY[0], BOX_XY[1], 0.035], TOP_DOWN)))
 
         def squeeze() -> float:
             hold(env, 0.3)
@@ -117,5 +122,3 @@ def test_the_grip_force_of_a_grasp_bounds_the_squeeze_on_the_box():
         firm = squeeze()
         assert light == pytest.approx(25.0, rel=0.15)
         assert firm == pytest.approx(ua.GRIPPER_FORCE, rel=0.15)
-    finally:
-        env.close()
