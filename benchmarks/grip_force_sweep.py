@@ -37,27 +37,13 @@ def _saucers(force: float, trials: int, first: int) -> tuple[int, int]:
 
 
 def _top_plates(force: float, trials: int, seed: int) -> tuple[int, int]:
-    from executive.messages import GraspAction
-    from experiments.grasp_calibration import _stack_trial
+    from experiments.grasp_calibration import measure_child_alone
     from plugins.robots.sapien_ur5e.grasp import rim
-    from plugins.robots.sapien_ur5e.robot_plugin import SapienUR5eRobot
 
     rim.TOP_RIM_GRIP_FORCE = force
-    robot = SapienUR5eRobot(objects=2, seed=seed)
-    held = setups = 0
-    try:
-        for trial in range(trials):
-            truth, bottom = _stack_trial(robot, "plate", "plate", seed * 100_000 + 50_000 + trial)
-            tops = [] if bottom is None else [o for r in truth.relations if r.parent == bottom.id and r.kind == "stable"
-                                              for o in truth.objects if o.id == r.child and not truth.children(o.id)]
-            if not tops:
-                continue
-            setups += 1
-            result = robot.execute(GraspAction(object=tops[0].id, category="plate", bbox=tops[0].bbox, destination="non_target"))
-            held += result.success and bottom.id not in robot.placements
-    finally:
-        robot.close()
-    return held, setups
+    entry = measure_child_alone([("plate", "plate")], trials, seed, progress=None)["plate"]["plate"]
+    # held: the grasps that took the top plate without the plate under it
+    return entry["grasps"] - entry["dragged"], entry["setups"]
 
 
 def main() -> int:

@@ -17,7 +17,7 @@ from .retries import APPROACH_TILTS, tilted
 from .robot_world import AREAS
 from .rotations import matrix_to_quat, quat_to_matrix, yaw_matrix
 from .tracking import actuate_gripper, execute_trajectory, hold
-from .ur5e_agent import GRIPPER_FORCE, REST_QPOS
+from .ur5e_agent import REST_QPOS
 
 __all__ = ["Arm", "PREGRASP_DISTANCE"]
 
@@ -195,7 +195,7 @@ class Arm:
             detail["planning_error"] = str(exc)
             held = None
         finally:
-            self.env.agent.set_grip_force(GRIPPER_FORCE)
+            self.env.agent.set_grip_force()  # the gripper's default for whatever comes next
         return held
 
     def grasp_and_lift(self, candidate, q_pre, detail: dict, cutlery: bool = False) -> bool:
